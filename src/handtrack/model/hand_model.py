@@ -1,0 +1,210 @@
+"""The hand model as one object: pose -> joints, surface distance, derivatives.
+
+>>> from handtrack.io.hand_file import default_hand
+>>> model = HandModel.full(default_hand())
+>>> a = model.zero_pose()
+>>> d, grad, jac = model.distance_and_jacobian(points, a)   # (N,), (N, 3), (N, 26)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handtrack.model import kernels
+from handtrack.model.hand import HandMeasurements
+from handtrack.model.skeleton import (
+    DEFAULT_BLEND_MM,
+    ArticulatedModel,
+    build_full_model,
+    build_glove_model,
+    build_single_model,
+)
+
+
+@dataclass
+class PoseState:
+    """Everything a pose fixes, computed once and shared by the evaluations.
+
+    Attributes
+    ----------
+    params : ndarray, shape (P,)
+    Rb : ndarray, shape (B, 3, 3)
+        World orientation of each bone.
+    cb : ndarray, shape (B, 3)
+        World position of each bone's origin (mm).
+    twists : ndarray, shape (P, 6)
+        ``(w, v)``: a point fixed to a bone moved by parameter ``a`` moves at
+        ``v_a + w_a x X`` per unit of ``a``.
+    centers : ndarray, shape (E, 3)
+        World centres of the ellipsoids.
+    world_to_local : ndarray, shape (E, 3, 3)
+        Rotation taking ``X - centre`` to each ellipsoid's own frame.
+    """
+
+    params: np.ndarray
+    Rb: np.ndarray
+    cb: np.ndarray
+    twists: np.ndarray
+    centers: np.ndarray
+    world_to_local: np.ndarray
+
+
+class HandModel:
+    """An articulated metaball model (report 3): full, glove or single ellipsoid.
+
+    Parameters
+    ----------
+    arch : ArticulatedModel
+        The model's arrays (see :mod:`handtrack.model.skeleton`).
+    hand : HandMeasurements, optional
+        The measurements it was built from.
+    """
+
+    def __init__(self, arch: ArticulatedModel, hand: HandMeasurements | None = None):
+        self.arch = arch
+        self.hand = hand
+
+    # -- construction -------------------------------------------------------
+    @classmethod
+    def full(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM) -> "HandModel":
+        """The 26-DOF hand with 16 ellipsoids."""
+        return cls(build_full_model(hand, blend=blend), hand)
+
+    @classmethod
+    def glove(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM) -> "HandModel":
+        """The 9-DOF three-ellipsoid glove."""
+        return cls(build_glove_model(hand, blend=blend), hand)
+
+    @classmethod
+    def single(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM) -> "HandModel":
+        """The 6-DOF single ellipsoid."""
+        return cls(build_single_model(hand, blend=blend), hand)
+
+    # -- description --------------------------------------------------------
+    @property
+    def n_params(self) -> int:
+        return self.arch.n_params
+
+    @property
+    def param_names(self) -> tuple:
+        return self.arch.param_names
+
+    @property
+    def lower(self) -> np.ndarray:
+        return self.arch.lower
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.arch.upper
+
+    @property
+    def n_ellipsoids(self) -> int:
+        return self.arch.n_ellipsoids
+
+    def zero_pose(self, translation=(0.0, 0.0, 0.0), rotvec=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """A pose vector with every angle 0: the flat open hand, shape (P,)."""
+        a = np.zeros(self.n_params)
+        a[0:3] = translation
+        a[3:6] = rotvec
+        return a
+
+    # -- evaluation ---------------------------------------------------------
+    def pose(self, params) -> PoseState:
+        """Bone transforms, twists and world ellipsoids for ``params``."""
+        if isinstance(params, PoseState):
+            return params
+        m = self.arch
+        a = np.ascontiguousarray(params, dtype=np.float64).reshape(m.n_params)
+        Rb, cb, tw = kernels.forward(a, m.bone_parent, m.bone_origin, m.bone_dofs,
+                                     m.dof_axis, m.mirror)
+        C, A = kernels.world_ellipsoids(m.ell_bone, m.ell_center, m.ell_axes, m.bone_origin,
+                                        Rb, cb)
+        return PoseState(a, Rb, cb, tw, C, A)
+
+    def joints(self, params) -> np.ndarray:
+        """World positions of the 21 joints, shape (21, 3) (mm)."""
+        st = self.pose(params)
+        m = self.arch
+        return kernels.attached_points(m.joint_rest, m.joint_bone, m.bone_origin, st.Rb, st.cb)
+
+    def joints_and_jacobian(self, params):
+        """The 21 joints (21, 3) and their derivatives (21, 3, P)."""
+        st = self.pose(params)
+        X = self.joints(st)
+        J = kernels.attached_jacobian(X, self.arch.joint_bone, self.arch.bone_params,
+                                      st.twists, self.n_params)
+        return X, J
+
+    def _points(self, points):
+        return np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+
+    def distance(self, points, params) -> np.ndarray:
+        """Signed metaball distance of each point to the surface, shape (N,) (mm)."""
+        st = self.pose(params)
+        m = self.arch
+        d, _, _, _ = kernels.metaball(self._points(points), st.centers, st.world_to_local,
+                                      m.ell_half, m.ell_links, m.ell_params, st.twists,
+                                      m.blend, False, m.n_params)
+        return d
+
+    def distance_and_jacobian(self, points, params):
+        """Distance, its gradient in X and its Jacobian in the parameters.
+
+        Returns
+        -------
+        d : ndarray, shape (N,)
+        grad : ndarray, shape (N, 3)
+            ``d d / d X``.
+        jac : ndarray, shape (N, P)
+            ``d d / d params`` (per radian for angles, per mm for translation).
+        """
+        st = self.pose(params)
+        m = self.arch
+        d, g, J, _ = kernels.metaball(self._points(points), st.centers, st.world_to_local,
+                                      m.ell_half, m.ell_links, m.ell_params, st.twists,
+                                      m.blend, True, m.n_params)
+        return d, g, J
+
+    def closest_ellipsoid(self, points, params) -> np.ndarray:
+        """Index of each point's closest ellipsoid (by ``d3``), shape (N,)."""
+        st = self.pose(params)
+        m = self.arch
+        _, _, _, best = kernels.metaball(self._points(points), st.centers, st.world_to_local,
+                                         m.ell_half, m.ell_links, m.ell_params, st.twists,
+                                         m.blend, False, m.n_params)
+        return best
+
+    def ellipsoids(self, params):
+        """World ellipsoids: centres (E, 3), axes (E, 3, 3) as columns, half lengths (E, 3)."""
+        st = self.pose(params)
+        return st.centers, np.transpose(st.world_to_local, (0, 2, 1)), self.arch.ell_half.copy()
+
+    # -- points fixed to bones (the E2 term's model points) ----------------
+    def attach(self, points, params):
+        """Fix world points to the bone of their closest ellipsoid.
+
+        Returns
+        -------
+        local : ndarray, shape (N, 3)
+            The points in the rest hand frame.
+        bones : ndarray of int, shape (N,)
+        """
+        st = self.pose(params)
+        X = self._points(points)
+        bones = self.arch.ell_bone[self.closest_ellipsoid(X, st)]
+        Rb, cb = st.Rb[bones], st.cb[bones]
+        local = self.arch.bone_origin[bones] + np.einsum("nji,nj->ni", Rb, X - cb)
+        return local, bones
+
+    def attached_points(self, local, bones, params, jacobian: bool = False):
+        """World positions (M, 3) of rest-frame points fixed to bones, and (M, 3, P)."""
+        st = self.pose(params)
+        m = self.arch
+        local = self._points(local)
+        bones = np.ascontiguousarray(bones, dtype=np.int64)
+        X = kernels.attached_points(local, bones, m.bone_origin, st.Rb, st.cb)
+        if not jacobian:
+            return X
+        return X, kernels.attached_jacobian(X, bones, m.bone_params, st.twists, m.n_params)
