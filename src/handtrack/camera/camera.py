@@ -55,3 +55,9 @@ class Camera:
     def center(self) -> np.ndarray:
         """Optical centre in the world frame, shape (3,) (mm)."""
         return -self.R.T @ self.T
+
+    def project(self, points, jacobian: bool = False):
+        """Pixels of world points; see :func:`handtrack.camera.projection.project`."""
+        from handtrack.camera.projection import project
+
+        return project(points, self, jacobian=jacobian)
