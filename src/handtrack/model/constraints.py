@@ -156,7 +156,7 @@ class LinearCoupling:
         lo = np.full(F, -np.inf)
         hi = np.full(F, np.inf)
         rows, cols = np.nonzero(self.A)
-        for j, i in zip(rows, cols):
+        for j, i in zip(rows, cols, strict=True):
             a = self.A[j, i]
             with np.errstate(invalid="ignore"):
                 u = (lower[j] - self.b[j]) / a
@@ -182,7 +182,7 @@ class LinearCoupling:
     @classmethod
     def dip_pip(cls, param_names=None, dip_ratio: float = DIP_PIP_RATIO,
                 thumb_ip_ratio: float = THUMB_IP_MCP_RATIO) -> "LinearCoupling":
-        """26 -> 21: ``F_dip = dip_ratio * F_pip`` (4 fingers), ``thumb_ip = thumb_ip_ratio * thumb_mcp``.
+        """26 -> 21: ``F_dip = dip_ratio * F_pip``, ``thumb_ip = thumb_ip_ratio * thumb_mcp``.
 
         The free parameters are the full ones without the four ``*_dip_flex``
         and ``thumb_ip_flex``, in the full order.
@@ -301,7 +301,7 @@ class DependentLimits:
         """Limits of every parameter at ``full`` (shape (P,)): ``+-inf`` where no rule."""
         lo = np.full(self.n_params, -np.inf)
         hi = np.full(self.n_params, np.inf)
-        for r, s in zip(self.rules, self.scale(full)):
+        for r, s in zip(self.rules, self.scale(full), strict=True):
             lo[r.target] = max(lo[r.target], s * r.lo)
             hi[r.target] = min(hi[r.target], s * r.hi)
         return lo, hi

@@ -248,7 +248,7 @@ def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
         (f, ("mcp", "pip", "dip"), ("prox", "mid", "dist")) for f in FINGERS]
     for finger, joints, segs in chains:
         prev = 0
-        for k, (jn, sn) in enumerate(zip(joints, segs)):
+        for k, (jn, sn) in enumerate(zip(joints, segs, strict=True)):
             b = bone_names.index(f"{finger}_{sn}")
             seg = f"{finger}_{jn}"
             o = rest[JOINT_INDEX[seg]]
