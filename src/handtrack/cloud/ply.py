@@ -124,27 +124,52 @@ def _parse_header(raw: bytes) -> dict | None:
 def _read_ascii_vertices(raw: bytes, header: dict, path: Path) -> dict[str, np.ndarray]:
     _, count, props = header["elements"][0]
     names = [n for n, _ in props]
-    if count == 0:
+    if count == 0 or not props:
         return {n: np.zeros(0) for n in names}
-    body = io.StringIO(raw[header["size"]:].decode("ascii", errors="replace"))
+    text = raw[header["size"]:].decode("ascii", errors="replace")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            data = np.loadtxt(body, dtype=float, max_rows=count, ndmin=2, comments=None)
-    except ValueError as exc:
-        msg = str(exc).splitlines()[0]
-        raise InputError(f"not a readable PLY file: vertex data: {msg}", path,
-                         "vertex") from None
+            data = np.loadtxt(io.StringIO(text), dtype=float, max_rows=count, ndmin=2,
+                              comments=None)
+    except ValueError:
+        _ascii_error(text, count, names, path)
+        raise  # pragma: no cover - _ascii_error always raises
     if data.shape[0] < count:
         raise InputError(f"truncated: {data.shape[0]} of {count} vertices", path, "vertex")
     if data.shape[1] != len(names):
         raise InputError(f"vertex rows have {data.shape[1]} values, the header names "
                          f"{len(names)} properties", path, "vertex")
-    return {n: data[:, i] for i, n in enumerate(names)}
+    # A 'float' property holds float32: cast, so ASCII gives what binary gives.
+    # Integer properties stay float64 here, for the range checks of _to_arrays.
+    return {n: data[:, i].astype(np.float32) if _TYPES[t] == "f4" else data[:, i]
+            for i, (n, t) in enumerate(props)}
+
+
+def _ascii_error(text: str, count: int, names: list[str], path: Path):
+    """Find the first bad vertex line of an ASCII body and raise an InputError naming it."""
+    lines = [ln for ln in text.splitlines() if ln.strip()][:count]
+    for i, line in enumerate(lines):
+        tokens = line.split()
+        if len(tokens) != len(names):
+            if i == len(lines) - 1 and not text.endswith(("\n", "\r")):
+                raise InputError(f"truncated: vertex {i} of {count} is incomplete", path,
+                                 "vertex")
+            raise InputError(f"vertex {i} has {len(tokens)} values, the header names "
+                             f"{len(names)} properties", path, "vertex")
+        for tok, name in zip(tokens, names, strict=True):
+            try:
+                float(tok)
+            except ValueError:
+                raise InputError(f"not a readable PLY file: vertex {i}: {name} is not a "
+                                 f"number: {tok[:20]!r}", path, f"vertex.{name}") from None
+    raise InputError("not a readable PLY file: malformed vertex data", path, "vertex")
 
 
 def _read_binary_vertices(raw: bytes, header: dict, path: Path) -> dict[str, np.ndarray]:
     _, count, props = header["elements"][0]
+    if not props:
+        return {}
     order = _BYTE_ORDER[header["format"]]
     dtype = np.dtype([(n, order + _TYPES[t]) for n, t in props])
     start = header["size"]

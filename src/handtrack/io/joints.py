@@ -65,14 +65,8 @@ def read_joints(path) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         the file and the line (or frame).
     """
     path = Path(path)
-    header, rows, lines = read_table_lines(path)
-    if tuple(header[:5]) != JOINT_COLUMNS:
-        raise InputError(f"the header must start with frame,joint,x,y,z, got "
-                         f"{','.join(header[:5])!r}", path, "line 1")
+    header, rows, lines = read_table_lines(path, prefix=JOINT_COLUMNS)
     extra_names = header[5:]
-    for name in extra_names:
-        if not name:
-            raise InputError("an empty column name in the header", path, "line 1")
 
     n_extra = len(extra_names)
     by_frame: dict[int, dict[int, tuple]] = {}

@@ -106,8 +106,12 @@ def read_table_csv(path, required=()) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def read_table_lines(path, required=()) -> tuple[list[str], list[list[str]], list[int]]:
-    """As :func:`read_table_csv`, also returning each row's line number (1-based)."""
+def read_table_lines(path, required=(), prefix=()) -> tuple[list[str], list[list[str]],
+                                                             list[int]]:
+    """As :func:`read_table_csv`, also returning each row's line number (1-based).
+
+    ``prefix``: columns the header must start with, in this order.
+    """
     path = Path(path)
     text = _read_text(path)
     reader = csv.reader(io.StringIO(text))
@@ -118,6 +122,12 @@ def read_table_lines(path, required=()) -> tuple[list[str], list[list[str]], lis
     except csv.Error as exc:
         raise InputError(f"not valid CSV: {exc}", path, "line 1") from None
     header = [h.strip() for h in header]
+    if prefix and tuple(header[:len(prefix)]) != tuple(prefix):
+        raise InputError(f"the header must start with {','.join(prefix)}, got "
+                         f"{','.join(header[:len(prefix)])!r}", path, "line 1")
+    for i, h in enumerate(header):
+        if not h:
+            raise InputError(f"column {i + 1} of the header has no name", path, "line 1")
     for i, h in enumerate(header):
         if h in header[:i]:
             raise InputError(f"column {h!r} appears twice in the header", path, "line 1")
