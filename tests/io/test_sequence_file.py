@@ -302,3 +302,14 @@ def test_missing_sequence_yaml_and_missing_folder(tmp_path):
     assert e.value.path == str(tmp_path)
     with pytest.raises(InputError, match="no such file or folder"):
         read_sequence(tmp_path / "nope")
+
+
+def test_odd_camera_names_round_trip(tmp_path):
+    # Names YAML would read as a number, or that break a flow list unquoted.
+    names = ["0", "a,b", "x:y", "[c]"]
+    cams = [camera(n, 0.05 * i, [-50.0 * i, 0, 0]) for i, n in enumerate(names)]
+    write_sequence({"fps": 30, "frames": 1, "cameras": cams,
+                    "stereo_pairs": [("x:y", "a,b"), ("[c]", "0")]}, tmp_path)
+    got = read_sequence(tmp_path)
+    assert list(got.cameras) == names
+    assert got.stereo_pairs == [("x:y", "a,b"), ("[c]", "0")]

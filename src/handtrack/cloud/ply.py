@@ -5,10 +5,12 @@ frame) and optionally uchar ``red``, ``green``, ``blue``; other properties and
 elements are ignored. ASCII and binary little-endian are read and written
 (binary big-endian is read too); a cloud may be empty.
 
-Binary files go through :mod:`plyfile`. ASCII files take a NumPy fast path
-(``np.loadtxt`` / one formatted write, about 50x plyfile's per-row loop) when
-the vertex element comes first and has no list property, and plyfile
-otherwise.
+When the vertex element comes first and has no list property (every cloud
+this project writes), the vertices are read with NumPy: ``np.frombuffer`` for
+binary (as fast as plyfile's memory map, 200x its file-object path) and
+``np.loadtxt`` for ASCII (10x plyfile's per-row loop); ASCII is written with
+one ``np.savetxt`` (13x plyfile). Anything else goes through :mod:`plyfile`,
+which also writes the binary files.
 
 >>> write_cloud("clouds/000000.ply", points, colors)   # doctest: +SKIP
 >>> points, colors = read_cloud("clouds/000000.ply")   # doctest: +SKIP

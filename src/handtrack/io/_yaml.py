@@ -181,9 +181,12 @@ def fmt_matrix(rows) -> str:
     return "[" + ", ".join(fmt_list(r) for r in rows) + "]"
 
 
-def fmt_str(text: str) -> str:
-    """A YAML scalar that reads back as the string ``text`` (quoted only if needed)."""
-    if "\n" not in text and "#" not in text:
+def fmt_str(text: str, flow: bool = False) -> str:
+    """A YAML scalar that reads back as the string ``text`` (quoted only if needed).
+
+    ``flow=True`` for a scalar inside ``[...]``, where ``,[]{}:`` need quotes too.
+    """
+    if "\n" not in text and "#" not in text and not (flow and any(c in text for c in ",[]{}:")):
         try:
             if yaml.load(text, Loader=_Loader) == text:
                 return text

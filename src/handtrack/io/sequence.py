@@ -425,7 +425,7 @@ def write_sequence(seq_or_fields, folder) -> Path:
                       f"    bayer: {c['bayer'] or 'null'}"]
     if "stereo_pairs" in data:
         lines.append("stereo_pairs: [" + ", ".join(
-            f"[{Y.fmt_str(a)}, {Y.fmt_str(b)}]" for a, b in pairs) + "]")
+            f"[{Y.fmt_str(a, flow=True)}, {Y.fmt_str(b, flow=True)}]" for a, b in pairs) + "]")
     if skin is not None:
         lines.append(f"skin: {Y.fmt_str(skin)}")
     if "viewpoint" in data:
