@@ -35,6 +35,118 @@ def main():
 
 
 @main.command()
+@click.option("--left", metavar="GLOB", help="Left camera's images (quote the pattern).")
+@click.option("--right", metavar="GLOB", help="Right camera's images, same order as --left.")
+@click.option("--images", metavar="GLOB", help="One camera's images, to calibrate it alone.")
+@click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS",
+              help="Inner corners of the chessboard.")
+@click.option("--square", type=float, required=True, metavar="MM",
+              help="Side of a square of the board (mm).")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, metavar="FILE.yaml",
+              help="Where to write the cameras (a sequence.yaml `cameras:` block).")
+@click.option("--fix-intrinsic", is_flag=True,
+              help="Stereo: keep the mono intrinsics in the joint step (default: refine them).")
+def calibrate(left, right, images, board, square, out, fix_intrinsic):
+    """Calibrate one camera or a stereo pair from views of a chessboard.
+
+    Prints the RMS reprojection error of each step and the views where the
+    board was not found (skipped), and writes the cameras (cam0 = left, the
+    world frame; cam1 = right; lengths in mm) as the `cameras:` block of
+    sequence.yaml.
+
+    \b
+    handtrack calibrate --left 'L/*.jpg' --right 'R/*.jpg' --square 24 --out rig.yaml
+    handtrack calibrate --images 'C/*.png' --board 9x6 --square 24 --out cam.yaml
+    """
+    import glob
+    import re
+    import time
+    from pathlib import Path
+
+    import numpy as np
+    import yaml
+
+    from handtrack.camera.calibration import calibrate_mono, calibrate_stereo
+    from handtrack.camera.opencv_yaml import cameras_to_yaml_dict
+    from handtrack.io.atomic import atomic_write_text
+
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", board)
+    if not m or min(int(m[1]), int(m[2])) < 2:
+        raise InputError(f"must be COLSxROWS inner corners, both >= 2 (like 9x6), got {board!r}",
+                         None, "--board")
+    board_t = (int(m[1]), int(m[2]))
+    if not square > 0:
+        raise InputError(f"must be a positive size in mm, got {square}", None, "--square")
+    if images is not None and (left is not None or right is not None):
+        raise InputError("give either --images or --left and --right, not both")
+    if images is None and (left is None or right is None):
+        raise InputError("give --left and --right (a stereo pair) or --images (one camera)")
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise InputError("the folder does not exist", out.parent, "--out")
+
+    def files(pattern, option):
+        found = sorted(glob.glob(pattern))
+        if not found:
+            raise InputError(f"no files match {pattern!r}", None, option)
+        return found
+
+    tty = sys.stdout.isatty()
+
+    def progress(done, total):
+        if tty:
+            click.echo(f"\rcorners: {done}/{total} images", nl=done == total, err=True)
+
+    t0 = time.perf_counter()
+    if images is not None:
+        names = files(images, "--images")
+        cam, rms_mono, used, skipped = calibrate_mono(names, board_t, square, progress=progress)
+        cams = [cam]
+        click.echo(f"board found in {len(used)} of {len(names)} images")
+        click.echo(f"cam0: RMS reprojection error {rms_mono:.4f} px")
+        skipped_txt = [f"{Path(names[k]).name} (no board)" for k in skipped]
+        rms = {"cam0": rms_mono}
+    else:
+        lnames, rnames = files(left, "--left"), files(right, "--right")
+        if len(lnames) != len(rnames):
+            raise InputError(f"{len(lnames)} left images but {len(rnames)} right images",
+                             None, "--right")
+        cam_l, cam_r, rms_d, used, skipped = calibrate_stereo(
+            lnames, rnames, board_t, square, fix_intrinsic=fix_intrinsic, progress=progress)
+        cams = [cam_l, cam_r]
+        click.echo(f"board found in both images of {len(used)} of {len(lnames)} pairs")
+        click.echo(f"cam0 (left) alone:  RMS reprojection error {rms_d['left']:.4f} px")
+        click.echo(f"cam1 (right) alone: RMS reprojection error {rms_d['right']:.4f} px")
+        click.echo(f"stereo:             RMS reprojection error {rms_d['stereo']:.4f} px, "
+                   f"baseline {np.linalg.norm(cam_r.T):.2f} mm")
+        skipped_txt = [f"{Path(lnames[k]).name} + {Path(rnames[k]).name} "
+                       f"(no board in {which})" for k, which in skipped]
+        rms = {"cam0": rms_d["left"], "cam1": rms_d["right"], "stereo": rms_d["stereo"]}
+    click.echo("skipped: " + (", ".join(skipped_txt) if skipped_txt else "none"))
+
+    class _Dumper(yaml.SafeDumper):
+        pass
+
+    _Dumper.add_representer(
+        list, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
+    doc = {
+        "units": "mm",
+        "cameras": cameras_to_yaml_dict(cams),
+        "calibration": {
+            "board": list(board_t),
+            "square_mm": float(square),
+            "rms_px": {k: float(v) for k, v in rms.items()},
+            "views_used": len(used),
+            "skipped": skipped_txt,
+        },
+    }
+    text = ("# handtrack calibrate: copy the cameras block into sequence.yaml\n"
+            + yaml.dump(doc, Dumper=_Dumper, sort_keys=False, width=1000))
+    atomic_write_text(out, text)
+    click.echo(f"wrote {out} ({time.perf_counter() - t0:.1f} s)")
+
+
+@main.command()
 @click.argument("seq", type=click.Path(path_type=str))
 def info(seq):
     """Check a sequence's files and print a summary.

@@ -255,8 +255,10 @@ def test_refinement_lowers_reprojection_error_with_noise():
     g = sum(np.einsum("nki,nk->ni", project(ref, c, jacobian=True)[1], project(ref, c) - u)
             for c, u in zip(cams, uvs, strict=True))
     assert np.max(np.abs(g)) < 1e-6
-    # noise of 0.5 px at ~700 mm and f ~ 800 px: errors of a fraction of a mm
+    # noise of 0.5 px at ~700 mm and f ~ 800 px: errors about 1 mm,
+    # for the linear estimate too (no pull towards far points)
     assert np.sqrt(np.mean(np.sum((ref - X) ** 2, axis=1))) < 2.0
+    assert np.sqrt(np.mean(np.sum((lin - X) ** 2, axis=1))) < 2.0
 
 
 def test_bad_shapes():

@@ -269,13 +269,18 @@ def rays(uv, cam: Camera):
 
 
 def triangulate(uv_list: Sequence, cams: Sequence[Camera], refine: bool = True,
-                refine_iter: int = 5) -> np.ndarray:
+                refine_iter: int = 10) -> np.ndarray:
     """3D points from their pixel positions in two or more cameras.
 
-    A linear triangulation (DLT on the undistorted normalised coordinates,
-    each equation scaled to unit length) gives a first estimate, which is then
-    refined by Gauss-Newton on the pixel reprojection error (the maximum
-    likelihood estimate for Gaussian pixel noise).
+    A linear estimate comes first: each pixel, undistorted, gives two planes
+    through its ray (the DLT equations ``x P3 - P1``, ``y P3 - P2`` of the
+    normalised camera ``P = [R | T]``, each scaled so that it measures the
+    distance in mm to its plane), and the point nearest to all the planes in
+    the least-squares sense is solved for, with w = 1 (Hartley and Sturm's
+    "linear-LS", unbiased by depth, unlike the homogeneous "linear-eigen"
+    form). It is then refined by Gauss-Newton, with step halving, on the pixel
+    reprojection error (the maximum likelihood estimate for Gaussian pixel
+    noise).
 
     Parameters
     ----------
@@ -287,12 +292,13 @@ def triangulate(uv_list: Sequence, cams: Sequence[Camera], refine: bool = True,
     refine : bool
         Refine the linear estimate by minimising the reprojection error.
     refine_iter : int
-        Gauss-Newton iterations of the refinement.
+        Gauss-Newton iterations of the refinement at most.
 
     Returns
     -------
     ndarray, shape (N, 3)
-        World points (mm). NaN where fewer than two cameras saw the point.
+        World points (mm). NaN where fewer than two cameras saw the point, or
+        where the rays are parallel.
     """
     if len(uv_list) != len(cams):
         raise ValueError(f"{len(uv_list)} point arrays for {len(cams)} cameras")
@@ -312,45 +318,67 @@ def triangulate(uv_list: Sequence, cams: Sequence[Camera], refine: bool = True,
         P = np.concatenate([cam.R, cam.T[:, None]], axis=1)  # normalised camera, 3x4
         xs = np.where(ok, xy[:, 0], 0.0)
         ys = np.where(ok, xy[:, 1], 0.0)
-        rx = xs[:, None] * P[2] - P[0]
-        ry = ys[:, None] * P[2] - P[1]
-        rx /= np.linalg.norm(rx, axis=1, keepdims=True)
-        ry /= np.linalg.norm(ry, axis=1, keepdims=True)
-        A[:, 2 * j] = np.where(ok[:, None], rx, 0.0)
-        A[:, 2 * j + 1] = np.where(ok[:, None], ry, 0.0)
+        for k, (c, row) in enumerate(((xs, P[0]), (ys, P[1]))):
+            plane = c[:, None] * P[2] - row  # through the camera centre and the ray
+            plane /= np.linalg.norm(plane[:, :3], axis=1, keepdims=True)
+            A[:, 2 * j + k] = np.where(ok[:, None], plane, 0.0)
     seen = valid.sum(axis=1) >= 2
     out = np.full((n, 3), np.nan)
     if not np.any(seen):
         return out
-    # the homogeneous point is the smallest right singular vector of each A
-    _, _, vt = np.linalg.svd(A[seen])
-    h = vt[:, -1, :]
-    X = h[:, :3] / h[:, 3:4]
-    if refine:
-        X = _refine(X, [u[seen] for u in uvs], cams, valid[seen], refine_iter)
+    As = A[seen]
+    H = np.einsum("nki,nkj->nij", As[:, :, :3], As[:, :, :3])
+    g = np.einsum("nki,nk->ni", As[:, :, :3], As[:, :, 3])
+    det = np.linalg.det(H)
+    good = det > 1e-12
+    X = np.full((len(As), 3), np.nan)
+    if np.any(good):
+        X[good] = np.linalg.solve(H[good], -g[good][..., None])[..., 0]
+    if refine and np.any(good):
+        X[good] = _refine(X[good], [u[seen][good] for u in uvs], cams, valid[seen][good],
+                          refine_iter)
     out[seen] = X
     return out
 
 
+def _reproj_cost(X, uvs, cams, valid):
+    c = np.zeros(len(X))
+    for j, cam in enumerate(cams):
+        r = project(X, cam) - uvs[j]
+        c += np.where(valid[:, j], np.sum(r * r, axis=1), 0.0)
+    return c
+
+
 def _refine(X, uvs, cams, valid, n_iter):
-    """Gauss-Newton on the reprojection error of each point separately."""
+    """Gauss-Newton on the reprojection error of each point, halving steps that do not help."""
     X = X.copy()
+    uvs = [np.where(valid[:, j, None], u, 0.0) for j, u in enumerate(uvs)]
+    cost = _reproj_cost(X, uvs, cams, valid)
     for _ in range(n_iter):
         H = np.zeros((len(X), 3, 3))
         g = np.zeros((len(X), 3))
         for j, cam in enumerate(cams):
             pred, J = project(X, cam, jacobian=True)
-            r = np.where(valid[:, j, None], pred - np.nan_to_num(uvs[j]), 0.0)
+            r = np.where(valid[:, j, None], pred - uvs[j], 0.0)
             J = np.where(valid[:, j, None, None], J, 0.0)
             H += np.einsum("nki,nkj->nij", J, J)
             g += np.einsum("nki,nk->ni", J, r)
-        try:
-            dX = np.linalg.solve(H, g[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(dX)):
-            break
-        X -= dX
-        if np.max(np.abs(dX)) < 1e-12 * (1.0 + np.max(np.abs(X))):
+        H += np.eye(3) * (1e-12 * np.trace(H, axis1=1, axis2=2))[:, None, None]
+        dX = np.linalg.solve(H, g[..., None])[..., 0]
+        dX = np.where(np.isfinite(dX), dX, 0.0)
+        step = np.ones(len(X))
+        todo = np.ones(len(X), dtype=bool)
+        for _ in range(6):  # halve the step where the cost went up
+            trial = X - step[:, None] * dX
+            new = _reproj_cost(trial, uvs, cams, valid)
+            better = todo & (new <= cost)
+            X[better] = trial[better]
+            cost[better] = new[better]
+            todo &= ~better
+            if not np.any(todo):
+                break
+            step[todo] *= 0.5
+        moved = ~todo
+        if not np.any(moved & (np.max(np.abs(step[:, None] * dX), axis=1) > 1e-10)):
             break
     return X
