@@ -1,0 +1,231 @@
+"""Synthetic stereo scenes with known geometry, for tests and benchmarks.
+
+Textured planes and spheres are ray-cast into calibrated cameras with the
+report's full camera model (distortion and skew), so the true surface under
+every pixel is known. :func:`mosaic` turns a colour image into the raw Bayer
+mosaic of a camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from handtrack.camera.camera import Camera
+
+__all__ = [
+    "Plane",
+    "Sphere",
+    "noise_texture",
+    "pixel_rays",
+    "render",
+    "mosaic",
+    "look_at",
+    "stereo_rig",
+]
+
+
+@dataclass
+class Plane:
+    """A textured plane: ``origin + s * u_axis + t * v_axis`` (mm).
+
+    ``texture`` (h, w, 3) uint8 RGB covers ``s in [0, w * mm_per_px)`` and
+    ``t in [0, h * mm_per_px)``; it repeats (mirrored) beyond.
+    """
+
+    origin: np.ndarray
+    u_axis: np.ndarray
+    v_axis: np.ndarray
+    texture: np.ndarray
+    mm_per_px: float = 1.0
+
+    @property
+    def normal(self) -> np.ndarray:
+        n = np.cross(self.u_axis, self.v_axis)
+        return n / np.linalg.norm(n)
+
+
+@dataclass
+class Sphere:
+    """A textured sphere (mm); the texture is wrapped in longitude/latitude."""
+
+    centre: np.ndarray
+    radius: float
+    texture: np.ndarray
+
+
+def noise_texture(shape: tuple[int, int], rng: np.random.Generator, scales=(1.5, 4.0, 12.0),
+                  colour: tuple[float, float, float] | None = None,
+                  contrast: float = 1.0) -> np.ndarray:
+    """Multi-scale random texture, (h, w, 3) uint8 RGB.
+
+    With ``colour`` (RGB 0..255) the texture is that colour modulated in
+    brightness by the noise (``contrast`` 1: about +-40%); without, every
+    channel is its own noise.
+    """
+    h, w = shape
+    chans = 1 if colour is not None else 3
+    acc = np.zeros((h, w, chans), np.float32)
+    for s in scales:
+        n = rng.standard_normal((h, w, chans)).astype(np.float32)
+        n = cv2.GaussianBlur(n, (0, 0), s).reshape(h, w, chans)
+        acc += n / (n.std() + 1e-9)
+    acc /= acc.std() + 1e-9
+    if colour is None:
+        img = 128.0 + 45.0 * contrast * acc
+    else:
+        img = np.asarray(colour, np.float32) * (1.0 + 0.2 * contrast * acc)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """World ray of every pixel centre of ``cam``.
+
+    Returns
+    -------
+    origin : ndarray, shape (3,)
+        The optical centre (mm).
+    dirs : ndarray, shape (h, w, 3)
+        Unit directions, world frame.
+    """
+    w, h = cam.image_size
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    K = cam.K
+    yd = (v - K[1, 2]) / K[1, 1]
+    xd = (u - K[0, 2] - K[0, 1] * yd) / K[0, 0]
+    nd = np.stack([xd.ravel(), yd.ravel()], axis=1).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+    und = cv2.undistortPoints(nd, np.eye(3), cam.dist, None, None, None, crit).reshape(h, w, 2)
+    d = np.concatenate([und, np.ones((h, w, 1))], axis=2)
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    return cam.center, d @ cam.R  # R^T d for each row vector
+
+
+def _sample(tex: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return cv2.remap(tex, x.astype(np.float32), y.astype(np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REFLECT_101)
+
+
+def render(cam: Camera, objects, background: int = 0,
+           supersample: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Ray-cast textured objects into a camera.
+
+    Parameters
+    ----------
+    cam : Camera
+    objects : sequence of Plane or Sphere
+    background : int
+        Grey level where no object is hit.
+    supersample : int
+        Rays per pixel side (2: 4 rays per pixel, averaged).
+
+    Returns
+    -------
+    image : ndarray, shape (h, w, 3), uint8 RGB
+    depth : ndarray, shape (h, w), float64
+        Ray length to the nearest surface (mm, from the pixel centre's ray),
+        inf where nothing is hit.
+    """
+    if supersample > 1:
+        s = int(supersample)
+        K = cam.K.copy()
+        K[:2] *= s
+        K[0, 2] = (cam.K[0, 2] + 0.5) * s - 0.5
+        K[1, 2] = (cam.K[1, 2] + 0.5) * s - 0.5
+        big = Camera(K=K, dist=cam.dist, R=cam.R, T=cam.T,
+                     image_size=(cam.image_size[0] * s, cam.image_size[1] * s))
+        img, _ = render(big, objects, background, 1)
+        img = cv2.resize(img, cam.image_size, interpolation=cv2.INTER_AREA)
+        _, depth = render(cam, objects, background, 1)
+        return img, depth
+    origin, dirs = pixel_rays(cam)
+    h, w = dirs.shape[:2]
+    best = np.full((h, w), np.inf)
+    image = np.full((h, w, 3), background, np.uint8)
+    for obj in objects:
+        if isinstance(obj, Plane):
+            n = obj.normal
+            denom = dirs @ n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = ((np.asarray(obj.origin) - origin) @ n) / denom
+            hit = np.isfinite(t) & (t > 0) & (t < best)
+            p = origin + t[..., None] * dirs - obj.origin
+            uu = np.asarray(obj.u_axis, float)
+            vv = np.asarray(obj.v_axis, float)
+            s_ = p @ (uu / np.linalg.norm(uu)) / obj.mm_per_px
+            t_ = p @ (vv / np.linalg.norm(vv)) / obj.mm_per_px
+            col = _sample(obj.texture, np.where(hit, s_, 0), np.where(hit, t_, 0))
+        elif isinstance(obj, Sphere):
+            oc = origin - np.asarray(obj.centre, float)
+            b = dirs @ oc
+            c = oc @ oc - obj.radius ** 2
+            disc = b * b - c
+            with np.errstate(invalid="ignore"):
+                t = -b - np.sqrt(disc)
+            hit = (disc > 0) & (t > 0) & (t < best)
+            p = oc + np.where(hit, t, 0)[..., None] * dirs
+            lon = np.arctan2(p[..., 0], p[..., 2])
+            lat = np.arcsin(np.clip(p[..., 1] / obj.radius, -1, 1))
+            th, tw = obj.texture.shape[:2]
+            col = _sample(obj.texture, (lon / (2 * np.pi) + 0.5) * tw, (lat / np.pi + 0.5) * th)
+        else:  # pragma: no cover - programming error
+            raise TypeError(f"unknown object {type(obj).__name__}")
+        image[hit] = col[hit]
+        best = np.where(hit, t, best)
+    return image, best
+
+
+def mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
+    """Sample an RGB image through a Bayer filter, (h, w) of the same dtype.
+
+    ``pattern`` names the colours of the top-left 2x2 block row by row
+    (``RGGB``: R at (0, 0), G at (0, 1) and (1, 0), B at (1, 1)).
+    """
+    idx = {"R": 0, "G": 1, "B": 2}
+    out = np.empty(rgb.shape[:2], rgb.dtype)
+    for k, ch in enumerate(pattern.upper()):
+        dy, dx = divmod(k, 2)
+        out[dy::2, dx::2] = rgb[dy::2, dx::2, idx[ch]]
+    return out
+
+
+def look_at(centre, target, up=(0.0, -1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """World -> camera ``(R, T)`` of a camera at ``centre`` looking at ``target``.
+
+    OpenCV axes: +z forward, +y down (``up`` is the world's up direction).
+    """
+    c = np.asarray(centre, float)
+    z = np.asarray(target, float) - c
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, float))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ c
+
+
+def stereo_rig(size=(640, 480), focal_px=600.0, baseline_mm=60.0, vergence_deg=0.0,
+               dist=(0.0, 0.0, 0.0, 0.0, 0.0), skew=0.0,
+               bayer: str | None = None, centre=(0.0, 0.0, 0.0)) -> tuple[Camera, Camera]:
+    """Two cameras ``baseline_mm`` apart along world x, looking along world +z.
+
+    With ``vergence_deg`` 0 the optical axes are parallel to world +z;
+    otherwise each camera turns inward by that angle. The world origin is at
+    ``centre`` between the two.
+    """
+    w, h = size
+    K = np.array([[focal_px, skew, (w - 1) / 2.0], [0, focal_px * 1.0, (h - 1) / 2.0],
+                  [0, 0, 1]])
+    cams = []
+    for sign, name in ((-1, "cam0"), (1, "cam1")):
+        c = np.asarray(centre, float) + np.array([sign * baseline_mm / 2.0, 0.0, 0.0])
+        ahead = c + np.array([0.0, 0.0, 1.0])
+        if vergence_deg:
+            a = np.deg2rad(vergence_deg) * -sign
+            ahead = c + np.array([np.sin(a), 0.0, np.cos(a)])
+        R, T = look_at(c, ahead, up=(0.0, -1.0, 0.0))
+        cams.append(Camera(K=K, dist=np.asarray(dist, float), R=R, T=T, image_size=(w, h),
+                           bayer=bayer, name=name))
+    return cams[0], cams[1]
