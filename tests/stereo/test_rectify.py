@@ -3,6 +3,7 @@
 import cv2
 import numpy as np
 import pytest
+from stereo_helpers import project  # noqa: I001
 
 from handtrack.camera.camera import Camera
 from handtrack.errors import InputError
@@ -13,19 +14,6 @@ from handtrack.stereo.rectify import (
     rectify_pair,
     rectify_points,
 )
-
-
-def project(cam, X):
-    """The report's projection, written out here as the reference (skew included)."""
-    Xc = X @ cam.R.T + cam.T
-    x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
-    k1, k2, p1, p2, k3 = cam.dist
-    r2 = x * x + y * y
-    rad = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
-    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    K = cam.K
-    return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
 
 
 def make_rig(skew=0.0, size=(640, 480)):

@@ -352,7 +352,7 @@ def disparity_ncc(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int =
 def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int = 0,
                    num_disp: int = 64, window: int = 5, uniqueness_pct: int = 10,
                    lr_tol: int = 1, speckle_size: int = 100, speckle_diff: float = 1.0,
-                   mode: str = "sgbm") -> np.ndarray:
+                   min_std: float = 0.0, mode: str = "sgbm") -> np.ndarray:
     """Disparity by OpenCV's semi-global block matching (second backend).
 
     Parameters
@@ -370,6 +370,10 @@ def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int 
         OpenCV's disp12MaxDiff (-1 disables the left-right check).
     speckle_size, speckle_diff : int, float
         Speckle filter as in :func:`disparity_ncc`.
+    min_std : float
+        As in :func:`disparity_ncc`: left windows (``window`` wide) whose grey
+        standard deviation is below this are rejected (SGBM itself fills
+        untextured areas from their surroundings); 0 (the default) keeps them.
     mode : {'sgbm', '3way', 'hh'}
         OpenCV's 5-direction, 3-way (faster) or 8-direction mode.
 
@@ -395,7 +399,18 @@ def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int 
     raw = matcher.compute(L, R)
     disp = raw.astype(np.float32) / 16.0
     disp[raw < (int(min_disp) * 16)] = np.nan
+    if min_std > 0:
+        disp[_window_std(L, int(window)) < min_std] = np.nan
     return disp
+
+
+def _window_std(img: np.ndarray, window: int) -> np.ndarray:
+    """Grey standard deviation of each ``window`` x ``window`` window."""
+    f = img.astype(np.float32)
+    k = (int(window), int(window))
+    m = cv2.boxFilter(f, -1, k, borderType=cv2.BORDER_REFLECT)
+    m2 = cv2.boxFilter(f * f, -1, k, borderType=cv2.BORDER_REFLECT)
+    return np.sqrt(np.maximum(m2 - m * m, 0.0))
 
 
 def compute_disparity(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int = 0,

@@ -1,0 +1,194 @@
+"""One stereo pair's raw images to a coloured world cloud (report 2.1-2.2).
+
+raw Bayer mosaics -> colour (demosaic) -> rectified colour and grey images
+-> disparity (NCC or SGBM) -> keep the pixels that pass the mask and colour
+hooks -> triangulate into the world frame. The rectification is computed once
+per rig (:func:`handtrack.stereo.rectify.cached_rectify_pair`) and reused for
+every frame.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+from handtrack.camera.camera import BAYER_PATTERNS, Camera
+from handtrack.errors import InputError
+from handtrack.stereo.disparity import compute_disparity
+from handtrack.stereo.rectify import RectifiedPair, cached_rectify_pair
+from handtrack.stereo.triangulate import disparity_to_cloud
+
+__all__ = [
+    "ColourFilter",
+    "to_colour",
+    "rectify_raw",
+    "disparity_range",
+    "pair_to_cloud",
+]
+
+# OpenCV names a Bayer code by the 2x2 block starting at (1, 1); our patterns
+# name the top-left block (RGGB: R at (0, 0)), which OpenCV also spells out.
+_CV_BAYER = {
+    "RGGB": cv2.COLOR_BayerRGGB2RGB,
+    "BGGR": cv2.COLOR_BayerBGGR2RGB,
+    "GRBG": cv2.COLOR_BayerGRBG2RGB,
+    "GBRG": cv2.COLOR_BayerGBRG2RGB,
+}
+
+
+class ColourFilter(Protocol):
+    """Anything that says which colours to keep (a skin model, say).
+
+    Called with the RGB colours (N, 3) uint8 of the candidate points, returns
+    a bool mask (N,).
+    """
+
+    def __call__(self, colours: np.ndarray) -> np.ndarray: ...
+
+
+def _demosaic(raw: np.ndarray, pattern: str) -> np.ndarray:
+    """Bayer mosaic (h, w) -> RGB (h, w, 3), same dtype (OpenCV's bilinear)."""
+    return cv2.cvtColor(raw, _CV_BAYER[pattern])
+
+
+def to_colour(image: np.ndarray, bayer: str | None, name: str = "image") -> np.ndarray:
+    """A camera's image as RGB (h, w, 3) uint8.
+
+    Parameters
+    ----------
+    image : ndarray
+        ``(h, w)`` raw mosaic when ``bayer`` is set; else ``(h, w, 3)`` RGB or
+        ``(h, w)`` grey.
+    bayer : str or None
+        The camera's pattern (:data:`handtrack.camera.camera.BAYER_PATTERNS`).
+    """
+    img = np.asarray(image)
+    if bayer is not None:
+        pattern = str(bayer).upper()
+        if pattern not in BAYER_PATTERNS:
+            raise InputError(f"unknown Bayer pattern {bayer!r} (one of {BAYER_PATTERNS})",
+                             field="bayer")
+        if img.ndim != 2:
+            raise InputError(f"a Bayer image must have one channel, got shape {img.shape}",
+                             field=name)
+        img = _demosaic(np.ascontiguousarray(img), pattern)
+    elif img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    elif img.ndim != 3 or img.shape[2] not in (3, 4):
+        raise InputError(f"expected an RGB or grey image, got shape {img.shape}", field=name)
+    if img.dtype != np.uint8:
+        if img.dtype == np.uint16:
+            img = (img >> 8).astype(np.uint8)
+        else:
+            img = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(img[:, :, :3])
+
+
+def rectify_raw(pair: RectifiedPair, raw_left: np.ndarray, raw_right: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Demosaic and rectify one frame of a pair.
+
+    Returns
+    -------
+    left_rgb : ndarray, shape (H, W, 3), uint8
+        Rectified left colour image.
+    left_grey, right_grey : ndarray, shape (H, W), uint8
+        Rectified grey images (0.299 R + 0.587 G + 0.114 B, report 2.2).
+    """
+    cl, cr = pair.cam_left, pair.cam_right
+    rgb_l = to_colour(raw_left, cl.bayer, "raw_left")
+    rgb_r = to_colour(raw_right, cr.bayer, "raw_right")
+    grey_r = cv2.cvtColor(rgb_r, cv2.COLOR_RGB2GRAY)
+    w, h = cl.image_size
+    for name, img in (("raw_left", rgb_l), ("raw_right", grey_r)):
+        if img.shape[0] != h or img.shape[1] != w:
+            raise InputError(f"image is {img.shape[1]}x{img.shape[0]}, the camera is {w}x{h}",
+                             field=name)
+    left_rgb = cv2.remap(rgb_l, pair.fixed_left[0], pair.fixed_left[1], cv2.INTER_LINEAR)
+    right_grey = cv2.remap(grey_r, pair.fixed_right[0], pair.fixed_right[1], cv2.INTER_LINEAR)
+    left_grey = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
+    return left_rgb, left_grey, right_grey
+
+
+def disparity_range(pair: RectifiedPair, depth_range_mm: tuple[float, float],
+                    multiple: int = 1) -> tuple[int, int]:
+    """``(min_disp, num_disp)`` covering depths ``near .. far`` (mm), with a
+    pixel to spare at each end; ``num_disp`` rounded up to ``multiple``."""
+    near, far = (float(v) for v in depth_range_mm)
+    if not 0 < near < far:
+        raise InputError(f"depth range must be 0 < near < far, got {depth_range_mm}",
+                         field="depth_range_mm")
+    d_far = pair.focal_px * pair.baseline_mm / far
+    d_near = pair.focal_px * pair.baseline_mm / near
+    lo = max(int(np.floor(d_far)) - 1, 0)
+    num = int(np.ceil(d_near)) + 2 - lo
+    num = -(-num // multiple) * multiple
+    return lo, num
+
+
+def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
+                  cam_right: Camera, method: str = "ncc",
+                  depth_range_mm: tuple[float, float] = (250.0, 1000.0),
+                  min_disp: int | None = None, num_disp: int | None = None,
+                  mask: np.ndarray | None = None, colour_filter: ColourFilter | None = None,
+                  pair: RectifiedPair | None = None, disparity_options: dict | None = None,
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Coloured world cloud of one stereo frame.
+
+    Parameters
+    ----------
+    raw_left, raw_right : ndarray
+        The cameras' images as recorded: one-channel Bayer mosaics when the
+        camera's ``bayer`` is set, else RGB (h, w, 3) or grey (h, w).
+    cam_left, cam_right : Camera
+        The calibrated pair (``cam_right`` to the right of ``cam_left``).
+    method : {'ncc', 'sgbm'}
+        Disparity backend (:func:`handtrack.stereo.disparity.compute_disparity`).
+    depth_range_mm : (float, float)
+        Depths (mm, in the rectified left camera) searched; sets the
+        disparity range unless ``min_disp``/``num_disp`` are given.
+    min_disp, num_disp : int, optional
+        Explicit disparity range (pixels).
+    mask : ndarray of bool, shape (h, w), optional
+        Pixels of the raw left image to keep (a hand's region, say).
+    colour_filter : ColourFilter, optional
+        Keeps the points whose colour it accepts (e.g. a
+        :class:`handtrack.cloud.skin.SkinEllipse`).
+    pair : RectifiedPair, optional
+        A precomputed rectification; default the cached one of these cameras.
+    disparity_options : dict, optional
+        Extra keyword arguments of the backend (``window``, ...).
+
+    Returns
+    -------
+    points : ndarray, shape (N, 3), float64
+        World positions (mm).
+    colours : ndarray, shape (N, 3), uint8
+        RGB of each point, from the rectified left image.
+    """
+    if pair is None:
+        pair = cached_rectify_pair(cam_left, cam_right)
+    left_rgb, left_grey, right_grey = rectify_raw(pair, raw_left, raw_right)
+    if min_disp is None or num_disp is None:
+        lo, num = disparity_range(pair, depth_range_mm, 16 if method == "sgbm" else 1)
+        min_disp = lo if min_disp is None else min_disp
+        num_disp = num if num_disp is None else num_disp
+    disp = compute_disparity(left_grey, right_grey, int(min_disp), int(num_disp), method=method,
+                             **(disparity_options or {}))
+    keep = np.isfinite(disp)
+    if mask is not None:
+        m = np.asarray(mask)
+        w, h = cam_left.image_size
+        if m.shape != (h, w):
+            raise InputError(f"mask is {m.shape[1]}x{m.shape[0]}, the camera is {w}x{h}",
+                             field="mask")
+        m = cv2.remap(m.astype(np.uint8), pair.fixed_left[0], pair.fixed_left[1],
+                      cv2.INTER_NEAREST) > 0
+        keep &= m
+    if colour_filter is not None:
+        ys, xs = np.nonzero(keep)
+        ok = np.asarray(colour_filter(left_rgb[ys, xs]), dtype=bool)
+        keep[ys[~ok], xs[~ok]] = False
+    return disparity_to_cloud(disp, pair, left_rgb, mask=keep)
