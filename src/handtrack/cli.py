@@ -217,5 +217,211 @@ def _sequence_summary(seq_path):
     return out
 
 
+@main.command()
+@click.option("--images", required=True, metavar="GLOB",
+              help="Colour images of the hand (quote the pattern).")
+@click.option("--masks", required=True, metavar="GLOB",
+              help="Their skin masks (nonzero = skin), paired with --images in sorted order.")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, metavar="FILE.yaml",
+              help="Where to write the skin ellipse (handtrack-skin/1).")
+@click.option("--scale", type=float, default=3.0, show_default=True,
+              help="Mahalanobis radius of the ellipse: the filter's global size.")
+def skin(images, masks, out, scale):
+    """Learn the skin colour ellipse from segmented images (report 2.3).
+
+    The (r, g) = (R, G) / (R + G + B) chromaticities of the masked pixels give
+    the ellipse's centre, axes and orientation; two images taken under the
+    tracking's lighting are enough.
+
+    \b
+    handtrack skin --images 'I/*.png' --masks 'M/*.png' --out skin.yaml
+    """
+    import glob
+
+    import cv2
+    import numpy as np
+
+    from handtrack.cloud.skin import learn_skin, write_skin
+
+    img_paths = sorted(glob.glob(images))
+    mask_paths = sorted(glob.glob(masks))
+    if not img_paths:
+        raise InputError(f"no file matches {images!r}", field="--images")
+    if not mask_paths:
+        raise InputError(f"no file matches {masks!r}", field="--masks")
+    if len(img_paths) != len(mask_paths):
+        raise InputError(f"{len(img_paths)} images but {len(mask_paths)} masks",
+                         field="--masks")
+    if not scale > 0:
+        raise InputError(f"must be positive, got {scale}", field="--scale")
+    imgs, msks = [], []
+    for ip, mp in zip(img_paths, mask_paths, strict=True):
+        img = _imread(ip, cv2.IMREAD_COLOR)
+        if img is None:
+            raise InputError("cannot read this image", ip)
+        m = _imread(mp, cv2.IMREAD_GRAYSCALE)
+        if m is None:
+            raise InputError("cannot read this mask", mp)
+        if m.shape != img.shape[:2]:
+            raise InputError(f"mask is {m.shape[1]}x{m.shape[0]} but its image {ip} is "
+                             f"{img.shape[1]}x{img.shape[0]}", mp)
+        if not np.any(m):
+            raise InputError("mask has no skin pixel", mp)
+        imgs.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+        msks.append(m > 0)
+    ellipse = learn_skin(imgs, msks, scale=scale)
+    write_skin(ellipse, out)
+    n = int(sum(int(m.sum()) for m in msks))
+    click.echo(f"wrote {out}: centre r={ellipse.centre[0]:.4f} g={ellipse.centre[1]:.4f}, "
+               f"axes {ellipse.axes[0]:.4f} x {ellipse.axes[1]:.4f}, "
+               f"angle {np.degrees(ellipse.angle):.1f} deg, scale {ellipse.scale:g} "
+               f"({n} skin pixels, {len(imgs)} images)")
+
+
+def _imread(path, flags):
+    """An image file decoded by OpenCV, or None (quietly) if it is not one."""
+    import cv2
+    import numpy as np
+
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError:
+        return None
+    if data.size == 0:
+        return None
+    return cv2.imdecode(data, flags)
+
+
+@main.command()
+@click.argument("seq", type=click.Path())
+@click.option("--out", "out", required=True, type=click.Path(), help="Output folder.")
+@click.option("--hand", "hand", type=click.Path(), default=None,
+              help="hand.yaml to use (default: SEQ/hand.yaml, else the default hand).")
+@click.option("--model", "model", type=click.Choice(["26", "21", "18", "9", "6"]), default="26",
+              show_default=True, help="Model variant (degrees of freedom).")
+@click.option("--source", type=click.Choice(["auto", "images", "clouds"]), default="auto",
+              show_default=True, help="Track the images (stereo) or the clouds.")
+@click.option("--stereo", "stereo", type=click.Choice(["sgbm", "ncc"]), default="sgbm",
+              show_default=True, help="Disparity backend when tracking images.")
+@click.option("-K", "--k", "k", type=float, default=None,
+              help="Weight of E1 (cloud to model) against E2 (model to cloud), in [0, 1].")
+@click.option("--d-max", type=float, default=100.0, show_default=True,
+              help="Drop cloud points farther than this from the previous hand (mm).")
+@click.option("--max-iter", type=int, default=None, help="LM iterations per frame.")
+@click.option("--max-points", type=int, default=10000, show_default=True,
+              help="At most this many cloud points per frame.")
+@click.option("--robust/--no-robust", default=None, help="Huber loss against outliers.")
+@click.option("--no-escape", is_flag=True, help="Do not relaunch poor fits from shifted fingers.")
+@click.option("--no-predict", is_flag=True, help="Start each frame from the previous pose "
+              "instead of a constant-velocity prediction.")
+def track(seq, out, hand, model, source, stereo, k, d_max, max_iter, max_points, robust,
+          no_escape, no_predict):
+    """Track the hand through the sequence SEQ and write OUT/joints.csv, poses.csv,
+    summary.json."""
+    from dataclasses import replace
+
+    from handtrack.fit.frame import FitSettings
+    from handtrack.fit.track_sequence import track_sequence
+    from handtrack.fit.tracker import TrackerSettings
+
+    fit = FitSettings()
+    changes = {}
+    if k is not None:
+        if not 0.0 <= k <= 1.0:
+            raise InputError(f"must be in [0, 1], got {k}", field="-K")
+        changes["K"] = k
+    if max_iter is not None:
+        changes["max_iter"] = max_iter
+    if robust is not None:
+        changes["robust"] = robust
+    fit = replace(fit, **changes)
+    settings = TrackerSettings(model=model, fit=fit, d_max=d_max, max_points=max_points,
+                               escape=not no_escape, predict=not no_predict)
+    summary = track_sequence(seq, out, hand_path=hand, settings=settings, source=source,
+                             stereo_method=stereo)
+    click.echo(f"tracked {summary['frames_fitted']}/{summary['frames']} frames "
+               f"({summary['source']}), median {summary['median_ms_per_frame'] or 0:.1f} ms "
+               f"per frame, {summary['points_per_frame']:.0f} points per frame -> {out}")
+
+
+@main.command()
+@click.argument("out", type=click.Path())
+@click.option("--seq", "seq", type=click.Path(), default=None,
+              help="The tracked sequence, for images, clouds and ground truth "
+                   "(default: the one named in OUT/summary.json).")
+@click.option("--gif", is_flag=True, help="Also write OUT/overlay.gif.")
+@click.option("--png", is_flag=True, help="Also write each frame as OUT/frames/NNNNNN.png.")
+@click.option("--every", type=int, default=1, show_default=True, metavar="N",
+              help="Show every N-th frame.")
+@click.option("--camera", default=None, metavar="NAME",
+              help="Camera of the overlay (default: the first).")
+@click.option("--surface", type=click.Choice(["ellipsoids", "mc"]), default="ellipsoids",
+              show_default=True,
+              help="Model in view.html: the fast ellipsoids, or marching cubes of the "
+                   "model's distance (what the fit sees; slower, bigger).")
+@click.option("--spacing", type=float, default=4.0, show_default=True, metavar="MM",
+              help="Marching-cubes grid step.")
+@click.option("--max-points", type=int, default=2000, show_default=True,
+              help="Cloud points per frame in view.html.")
+@click.option("--no-html", is_flag=True, help="Do not write view.html.")
+@click.option("--no-video", is_flag=True, help="Do not write overlay.mp4.")
+def view(out, seq, gif, png, every, camera, surface, spacing, max_points, no_html, no_video):
+    """Show a tracking result: OUT/view.html (interactive 3D, opens offline),
+    OUT/overlay.mp4 (camera image with the projected model, beside a 3D view)
+    and OUT/tracking.png (error, energy, iterations, confidence per frame).
+
+    \b
+    handtrack view OUT --seq SEQ
+    handtrack view OUT --seq SEQ --gif --every 2 --surface mc --spacing 3
+    """
+    from handtrack.render.view import ViewOptions, render_view
+
+    if max_points < 1:
+        raise InputError(f"must be >= 1, got {max_points}", field="--max-points")
+    if not spacing > 0:
+        raise InputError(f"must be > 0, got {spacing}", field="--spacing")
+    opt = ViewOptions(html=not no_html, video=not no_video, gif=gif, png=png, every=every,
+                      camera=camera, surface=surface, spacing=spacing, max_points=max_points)
+    written = render_view(out, seq, opt)
+    for key in ("html", "video", "gif", "frames", "plot"):
+        if key in written:
+            click.echo(f"wrote {written[key]}")
+
+
+@main.command()
+@click.argument("out", type=click.Path())
+@click.option("--bvh", "bvh", type=click.Path(dir_okay=False), required=True, metavar="FILE",
+              help="The BVH file to write.")
+@click.option("--fps", type=float, default=None,
+              help="Frame rate (default: the sequence's, from summary.json, else 30).")
+def export(out, bvh, fps):
+    """Export the tracked motion of OUT as a BVH file: the hand's skeleton (rest
+    offsets from OUT/hand.yaml, world frame, mm; fingertips as End Sites), root
+    with position and rotation, each finger joint with ZXY rotations (degrees).
+    A frame not fitted repeats the last fitted pose."""
+    from pathlib import Path
+
+    from handtrack.render.bvh import write_bvh
+    from handtrack.render.results import read_result
+
+    res = read_result(out)
+    if not res.fitted.any():
+        raise InputError("no fitted frame to export", Path(out) / "poses.csv")
+    if fps is None:
+        fps = 30.0
+        seq_path = res.summary.get("sequence")
+        if isinstance(seq_path, str) and Path(seq_path, "sequence.yaml").is_file():
+            from handtrack.io.sequence import read_sequence
+
+            fps = read_sequence(seq_path).fps
+        elif isinstance(res.summary.get("fps"), (int, float)):
+            fps = float(res.summary["fps"])
+    if not fps > 0:
+        raise InputError(f"must be > 0, got {fps}", field="--fps")
+    write_bvh(bvh, res.model(), res.params, 1.0 / fps)
+    click.echo(f"wrote {bvh}: {len(res.frames)} frames, {int(res.fitted.sum())} fitted, "
+               f"{fps:g} fps")
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -1,0 +1,372 @@
+"""The frame-to-frame tracker (report 4), with initialisation and recovery.
+
+Each frame:
+
+1. the cloud is cut to the points within ``d_max`` of the previous hand's
+   surface (report 2.3, :func:`handtrack.cloud.distance_filter.within_distance`)
+   and subsampled to at most ``max_points``;
+2. the start pose is the previous result, or a constant-velocity prediction;
+3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``;
+4. when the fit is poor (confidence below ``escape_below``) it is relaunched
+   from the two poses with every finger shifted one finger over (report
+   Fig. 18) and the most confident of the three fits is kept (their
+   energies count different visible model points, so they are not
+   compared directly);
+5. a frame whose confidence stays below ``lost_below`` is marked lost: the
+   next frame is initialised afresh from its whole cloud
+   (:mod:`handtrack.fit.init`).
+
+The confidence of a fit is ``inliers * support`` in [0, 1]: the fraction of
+cloud points within ``inlier_mm`` of the model's surface times the fraction
+of the model's visible surface points within ``2 inlier_mm`` of the cloud.
+The first says the cloud is explained, the second that the model is not
+sticking into empty space (the two sides of report Fig. 17).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from handtrack.fit.energy import visible_samples
+from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
+from handtrack.fit.init import global_pose_candidates, segment_hand, shifted_fingers
+from handtrack.model.hand import JOINT_INDEX, HandMeasurements
+from handtrack.model.hand_model import HandModel
+from handtrack.model.variants import glove_to_full, make_variant, single_to_full
+
+
+@dataclass
+class TrackerSettings:
+    """Settings of the tracker.
+
+    Attributes
+    ----------
+    model : {'26', '21', '18', '9', '6'}
+        The model variant fitted every frame.
+    fit : FitSettings
+        The per-frame fit (K, iterations, robust loss, E2 mode, ...).
+    d_max : float
+        Cloud points farther than this from the previous hand's surface are
+        dropped before fitting (mm, report 2.3).
+    wrist_cut_mm : float or None
+        Points more than this behind the previous pose's wrist, along the
+        hand's wrist -> fingers axis, are the forearm's and are dropped
+        (None: keep them).
+    max_points : int
+        At most this many cloud points per frame are fitted (random subset).
+    predict : bool
+        Start each frame from a constant-velocity prediction instead of the
+        previous pose.
+    escape : bool
+        Relaunch poor fits from shifted-finger poses (report Fig. 18).
+    escape_below : float
+        Confidence under which a fit is poor.
+    lost_below : float
+        Confidence under which the hand is lost and re-initialised.
+    inlier_mm : float
+        Distance defining the confidence's inliers (mm).
+    init_iter : int
+        LM iterations of each stage of the initialisation.
+    init_points : int
+        Cloud points used by the initialisation.
+    seed : int
+        Seed of the subsets.
+    """
+
+    model: str = "26"
+    fit: FitSettings = field(default_factory=lambda: FitSettings(robust=True))
+    d_max: float = 100.0
+    wrist_cut_mm: float | None = 5.0
+    max_points: int = 10000
+    predict: bool = True
+    escape: bool = True
+    escape_below: float = 0.9
+    lost_below: float = 0.2
+    inlier_mm: float = 5.0
+    init_iter: int = 25
+    init_points: int = 3000
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "fit"}
+        d["fit"] = {k: getattr(self.fit, k) for k in self.fit.__dataclass_fields__}
+        d["fit"]["viewpoint"] = list(self.fit.viewpoint)
+        return d
+
+
+@dataclass
+class FrameOutput:
+    """What the tracker found in one frame.
+
+    Attributes
+    ----------
+    params : ndarray, shape (26,)
+        Full-model pose (NaN when the frame could not be fitted).
+    free : ndarray
+        The fitted variant's free parameters.
+    joints : ndarray, shape (21, 3)
+        World joints (mm; NaN when unfitted).
+    energy, e1, e2 : float
+    iterations : int
+    time_ms : float
+        Wall time of the frame (filtering, fitting, recovery).
+    confidence : float
+        In [0, 1] (see the module's notes).
+    n_points : int
+        Cloud points fitted (after filtering and subsampling).
+    status : str
+        'init', 'tracked', 'escaped', 'lost' or 'empty'.
+    """
+
+    params: np.ndarray
+    free: np.ndarray
+    joints: np.ndarray
+    energy: float = float("nan")
+    e1: float = float("nan")
+    e2: float = float("nan")
+    iterations: int = 0
+    time_ms: float = 0.0
+    confidence: float = 0.0
+    n_points: int = 0
+    status: str = "empty"
+
+    @property
+    def fitted(self) -> bool:
+        return bool(np.all(np.isfinite(self.params)))
+
+
+def behind_wrist(points, params, margin_mm: float) -> np.ndarray:
+    """Points more than ``margin_mm`` behind the wrist: the forearm's.
+
+    In the hand frame of the pose ``params`` (any model: the global pose is
+    its first six parameters), a point is behind the wrist when its x (the
+    wrist -> middle finger axis) is below ``-margin_mm``.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    from scipy.spatial.transform import Rotation
+
+    x_axis = Rotation.from_rotvec(params[3:6]).apply([1.0, 0.0, 0.0])
+    return (np.asarray(points) - params[0:3]) @ x_axis < -margin_mm
+
+
+def _to_full26(variant, model_params):
+    """The full 26-parameter pose a variant's model pose stands for."""
+    if variant.name == "9":
+        return glove_to_full(model_params)
+    if variant.name == "6":
+        return single_to_full(model_params)
+    return np.asarray(model_params, dtype=float).copy()
+
+
+def _from_full26(variant, full26):
+    """The variant's model pose nearest a full 26-parameter pose."""
+    if variant.name == "9":
+        g = np.zeros(9)
+        g[:6] = full26[:6]
+        g[6] = np.mean([full26[i] for i in (10, 14, 18, 22)])
+        g[7], g[8] = full26[6], full26[7]
+        return g
+    if variant.name == "6":
+        return np.asarray(full26[:6], dtype=float).copy()
+    return np.asarray(full26, dtype=float).copy()
+
+
+class Tracker:
+    """Tracks one hand through a sequence of clouds.
+
+    Parameters
+    ----------
+    hand : HandMeasurements
+        The hand's measurements (its ``side`` decides the mirror).
+    settings : TrackerSettings, optional
+    viewpoint : array_like, shape (3,)
+        The camera (or depth sensor) centre, world mm.
+    skin : skin model, optional
+        For the initialisation's colour filter (see
+        :func:`handtrack.fit.init.segment_hand`).
+
+    Examples
+    --------
+    >>> tracker = Tracker(default_hand(), viewpoint=(0, 0, 0))
+    >>> for points, colors in clouds:
+    ...     out = tracker.step(points, colors)
+    ...     out.joints, out.confidence
+    """
+
+    def __init__(self, hand: HandMeasurements, settings: TrackerSettings | None = None,
+                 viewpoint=(0.0, 0.0, 0.0), skin=None):
+        self.hand = hand
+        self.settings = settings or TrackerSettings()
+        self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
+        self.skin = skin
+        self.full_model = HandModel.full(hand)
+        self.variant = make_variant(self.settings.model, hand,
+                                    model=self.full_model if self.settings.model in
+                                    ("26", "21", "18") else None)
+        fs = replace(self.settings.fit, viewpoint=tuple(self.viewpoint))
+        self.fit_settings = fs
+        self._rng = np.random.default_rng(self.settings.seed)
+        self._samples = None          # the fitted model's surface points (E2, filters)
+        self._prev = None             # last two model poses of the fitted variant
+        self._prev2 = None
+        self._lost = True
+        rest = hand.rest_joints
+        self.hand_length = float(np.linalg.norm(rest[JOINT_INDEX["middle_tip"]]
+                                                - rest[JOINT_INDEX["wrist"]]))
+
+    # -- helpers -------------------------------------------------------------
+    def _subset(self, points, n):
+        if len(points) <= n:
+            return points
+        return points[np.sort(self._rng.choice(len(points), n, replace=False))]
+
+    def _surface(self, model, params):
+        return model_surface_samples(model, params, self.fit_settings.sample_spacing_mm,
+                                     self.fit_settings.n_model_points, seed=self.settings.seed)
+
+    def confidence(self, model, params, points, samples) -> float:
+        """The fit's confidence in [0, 1] (see the module's notes)."""
+        if len(points) == 0:
+            return 0.0
+        tol = self.settings.inlier_mm
+        d = model.distance(points, params)
+        inliers = float(np.mean(np.abs(d) < tol))
+        vis = visible_samples(model, params, samples, self.viewpoint, "normal")
+        X = model.attached_points(samples.local, samples.bones, params)[vis]
+        if len(X) == 0:
+            return 0.0
+        dist, _ = cKDTree(points).query(X, k=1, distance_upper_bound=4 * tol)
+        support = float(np.mean(dist < 2 * tol))
+        return inliers * support
+
+    def _fit(self, variant, points, start, samples, max_iter=None):
+        fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
+                                                                max_iter=max_iter)
+        return fit_frame(variant, points, start, fs, model_samples=samples,
+                         viewpoint=self.viewpoint)
+
+    # -- initialisation ---------------------------------------------------------
+    def initialise(self, points, colors=None):
+        """Find the hand in a raw cloud and fit it from scratch.
+
+        Returns
+        -------
+        params : ndarray
+            The fitted variant's model pose.
+        energy : float
+        n_iter : int
+        n_points : int
+        """
+        seg = segment_hand(points, colors, self.viewpoint, self.skin, self.hand_length)
+        P = np.asarray(points, dtype=float)[seg.mask]
+        if len(P) < 50:
+            return None, np.inf, 0, len(P)
+        Pi = self._subset(P, self.settings.init_points)
+        it = self.settings.init_iter
+        stages = [make_variant("6", self.hand), make_variant("9", self.hand)]
+        target = self.variant
+        best = (None, np.inf, 0)
+        axis = seg.axis if seg.forearm_cut else None
+        for cand in global_pose_candidates(Pi, self.hand, self.viewpoint, axis):
+            full = cand
+            n_iter = 0
+            for v in stages:
+                start = _from_full26(v, full)
+                samples = self._surface(v.model, start)
+                res = self._fit(v, Pi, start, samples, max_iter=it)
+                full = _to_full26(v, res.params_full)
+                n_iter += res.iterations
+            start = _from_full26(target, full)
+            samples = self._surface(target.model, start)
+            res = self._fit(target, Pi, start, samples, max_iter=it)
+            n_iter += res.iterations
+            if res.energy < best[1]:
+                best = (res.params_full, res.energy, n_iter)
+        return best[0], best[1], best[2], len(P)
+
+    # -- tracking -----------------------------------------------------------
+    def step(self, points, colors=None) -> FrameOutput:
+        """Track one frame.
+
+        Parameters
+        ----------
+        points : ndarray, shape (N, 3)
+            The frame's cloud (world, mm); may be empty.
+        colors : ndarray of uint8, shape (N, 3), optional
+
+        Returns
+        -------
+        FrameOutput
+        """
+        t0 = time.perf_counter()
+        s = self.settings
+        model = self.variant.model
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        nan26 = np.full(26, np.nan)
+        empty = FrameOutput(nan26, np.full(self.variant.n_free, np.nan), np.full((21, 3), np.nan))
+        if len(points) < 50:
+            empty.time_ms = (time.perf_counter() - t0) * 1e3
+            return empty
+        status = "tracked"
+        if self._lost or self._prev is None:
+            params, energy, n_iter, _ = self.initialise(points, colors)
+            if params is None:
+                empty.time_ms = (time.perf_counter() - t0) * 1e3
+                return empty
+            self._samples = self._surface(model, params)
+            self._prev, self._prev2 = params, None
+            status = "init"
+            start = params
+        else:
+            start = self._prev
+            if s.predict and self._prev2 is not None:
+                start = self.variant.model_project(self._prev + (self._prev - self._prev2)) \
+                    if hasattr(self.variant, "model_project") else \
+                    self.variant.to_full(self.variant.project(
+                        self.variant.from_full(self._prev + (self._prev - self._prev2))))
+            n_iter = 0
+        # report 2.3: drop points far from the previous hand
+        from handtrack.cloud.distance_filter import within_distance
+
+        surf = model.attached_points(self._samples.local, self._samples.bones, self._prev)
+        keep = within_distance(points, surf, s.d_max)
+        if s.wrist_cut_mm is not None:
+            keep &= ~behind_wrist(points, self._prev, s.wrist_cut_mm)
+        P = points[keep]
+        P = self._subset(P, s.max_points)
+        if len(P) < 50:
+            self._lost = True
+            empty.time_ms = (time.perf_counter() - t0) * 1e3
+            empty.status = "lost"
+            return empty
+        res = self._fit(self.variant, P, start, self._samples)
+        n_iter += res.iterations
+        conf = self.confidence(model, res.params_full, P, self._samples)
+        if s.escape and conf < s.escape_below and self.variant.name in ("26", "21", "18"):
+            for direction in (+1, -1):
+                shifted = self.variant.to_full(self.variant.project(
+                    self.variant.from_full(shifted_fingers(res.params_full, direction))))
+                r2 = self._fit(self.variant, P, shifted, self._samples)
+                n_iter += r2.iterations
+                # energies of fits started apart count different visible model points:
+                # compare the candidates by the one score they share, the confidence
+                c2 = self.confidence(model, r2.params_full, P, self._samples)
+                if c2 > conf:
+                    res, conf, status = r2, c2, "escaped"
+        self._lost = conf < s.lost_below
+        if self._lost:
+            status = "lost"
+        self._prev2, self._prev = self._prev, res.params_full
+        full26 = _to_full26(self.variant, res.params_full)
+        return FrameOutput(
+            params=full26, free=res.params_free, joints=self.full_model.joints(full26),
+            energy=res.energy, e1=res.e1, e2=res.e2, iterations=n_iter,
+            time_ms=(time.perf_counter() - t0) * 1e3, confidence=conf, n_points=len(P),
+            status=status)

@@ -1,0 +1,150 @@
+"""The frame-to-frame tracker: accuracy on sequences with ground truth, initialisation in
+clutter, escape from the shifted-finger local minimum, confidence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tracking_clouds import SkinnedSurface, facing_pose, smooth_motion
+
+from handtrack.fit.init import segment_hand, shifted_fingers
+from handtrack.fit.tracker import Tracker, TrackerSettings, behind_wrist
+from handtrack.io.hand_file import default_hand
+from handtrack.model.hand_model import HandModel
+from handtrack.model.skeleton import PARAM_INDEX
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return default_hand()
+
+
+@pytest.fixture(scope="module")
+def model(hand):
+    return HandModel.full(hand)
+
+
+@pytest.fixture(scope="module")
+def surface(model):
+    return SkinnedSurface(model)
+
+
+def joint_error(model, out, truth):
+    return float(np.linalg.norm(out.joints - model.joints(truth), axis=1).mean())
+
+
+def test_tracks_100_frames_of_smooth_motion_within_3mm(hand, model, surface):
+    poses = smooth_motion(model, 100, seed=3)
+    tracker = Tracker(hand, TrackerSettings())
+    errors = []
+    for f, a in enumerate(poses):
+        out = tracker.step(surface.cloud(a, n=10000, noise_mm=1.0, seed=f))
+        assert out.fitted
+        errors.append(joint_error(model, out, a))
+    assert np.mean(errors) <= 3.0, f"mean joint error {np.mean(errors):.2f} mm"
+    assert np.max(errors) < 10.0
+
+
+def _clutter(model, surface, a, rng):
+    """A first cloud with more than the hand: a wall, a forearm, stray points."""
+    hand_pts = surface.cloud(a, n=8000, seed=1)
+    J = model.joints(a)
+    ax = J[0] - J[9]
+    ax /= np.linalg.norm(ax)
+    u = np.cross(ax, [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(ax, u)
+    t = rng.uniform(5, 260, 4000)
+    th = rng.uniform(0, 2 * np.pi, 4000)
+    fore = J[0] + t[:, None] * ax + 30 * (np.cos(th)[:, None] * u + np.sin(th)[:, None] * v)
+    fore = fore[fore[:, 2] < J[0, 2]]  # the camera sees its front half
+    wall = np.c_[rng.uniform(-400, 400, 20000), rng.uniform(-300, 300, 20000),
+                 rng.normal(800.0, 2.0, 20000)]
+    stray = rng.uniform([-300, -300, 200], [300, 300, 800], (300, 3))
+    return hand_pts, fore, np.vstack([hand_pts, fore, wall, stray])
+
+
+def test_initialisation_finds_the_hand_in_clutter_and_cuts_the_forearm(hand, model, surface):
+    rng = np.random.default_rng(0)
+    a = facing_pose(model)
+    a[PARAM_INDEX["index_mcp_flex"]] = 0.3
+    a[PARAM_INDEX["index_pip_flex"]] = 0.4
+    hand_pts, fore, cloud = _clutter(model, surface, a, rng)
+    seg = segment_hand(cloud, None, (0, 0, 0), hand_length=192.0)
+    n_h, n_f = len(hand_pts), len(fore)
+    assert seg.mask[:n_h].mean() > 0.97  # the hand is kept
+    assert seg.mask[n_h + n_f:].mean() < 0.01  # wall and strays are not
+    assert seg.forearm_cut
+    far_forearm = np.linalg.norm(fore - model.joints(a)[0], axis=1) > 40
+    assert seg.mask[n_h:n_h + n_f][far_forearm].mean() < 0.05
+    tracker = Tracker(hand, TrackerSettings())
+    first = tracker.step(cloud)
+    second = tracker.step(cloud)
+    assert first.status == "init"
+    assert joint_error(model, first, a) < 3.0
+    assert joint_error(model, second, a) < 3.0  # the forearm does not drag the next frames
+
+
+def test_forearm_points_are_cut_at_the_wrist(model):
+    a = facing_pose(model)
+    J = model.joints(a)
+    toward_fingers = (J[9] - J[0]) / np.linalg.norm(J[9] - J[0])
+    pts = J[0] + np.outer([-50.0, -6.0, -4.0, 10.0, 60.0], toward_fingers)
+    np.testing.assert_array_equal(behind_wrist(pts, a, 5.0), [True, True, False, False, False])
+
+
+def test_shifted_fingers_moves_every_finger_one_over(model):
+    a = facing_pose(model)
+    a[PARAM_INDEX["index_pip_flex"]] = 1.0
+    a[PARAM_INDEX["ring_pip_flex"]] = 0.5
+    b = shifted_fingers(a, -1)  # each finger takes the angles of its neighbour toward the index
+    assert b[PARAM_INDEX["middle_pip_flex"]] == 1.0
+    assert b[PARAM_INDEX["little_pip_flex"]] == 0.5
+    c = shifted_fingers(a, +1)
+    assert c[PARAM_INDEX["middle_pip_flex"]] == 0.5
+    np.testing.assert_array_equal(c[:10], a[:10])  # global pose and thumb untouched
+
+
+def test_escape_from_a_finger_shifted_local_minimum(hand, model, surface):
+    """Report Fig. 18: the model's fingers sit in the wrong fingers of the cloud.
+
+    The cloud: index, ring and little curled, middle straight. The model comes
+    from the pose shifted one finger over (index, middle and little curled, the
+    ring straight), a local minimum that LM alone does not leave.
+    """
+    truth = facing_pose(model)
+    for finger, curled in (("index", 1), ("middle", 0), ("ring", 1), ("little", 1)):
+        for k, v in (("mcp_flex", 1.4), ("pip_flex", 1.5), ("dip_flex", 1.0)):
+            truth[PARAM_INDEX[f"{finger}_{k}"]] = v * curled
+    wrong = shifted_fingers(truth, -1)
+    assert np.allclose(shifted_fingers(wrong, +1), truth)
+    cloud = surface.cloud(truth, n=10000, seed=5)
+    result = {}
+    for escape in (False, True):
+        tracker = Tracker(hand, TrackerSettings(escape=escape, predict=False))
+        tracker.step(surface.cloud(wrong, n=10000, seed=6))  # locks onto the wrong pose
+        out = tracker.step(cloud)
+        result[escape] = (joint_error(model, out, truth), out.confidence, out.status)
+    assert result[False][0] > 10.0, result  # stuck
+    assert result[True][0] < 4.0, result  # escaped
+    assert result[True][2] == "escaped"
+    assert result[True][1] > result[False][1]
+
+
+def test_confidence_is_low_when_the_model_is_elsewhere(hand, model, surface):
+    a = facing_pose(model)
+    cloud = surface.cloud(a, n=5000, seed=2)
+    tracker = Tracker(hand, TrackerSettings())
+    samples = tracker._surface(model, a)
+    good = tracker.confidence(model, a, cloud, samples)
+    off = a.copy()
+    off[0] += 40.0
+    bad = tracker.confidence(model, off, cloud, samples)
+    assert good > 0.9
+    assert bad < 0.3
+
+
+def test_empty_cloud_gives_an_unfitted_frame(hand):
+    out = Tracker(hand).step(np.zeros((0, 3)))
+    assert not out.fitted
+    assert np.isnan(out.joints).all()
