@@ -1,0 +1,336 @@
+"""The fitting energy as a sum of least-squares terms (report 4).
+
+Each term adds residual rows ``r`` (shape (m,)) and their Jacobian ``J``
+(shape (m, P)) with respect to the FULL model parameters; an
+:class:`Objective` stacks weighted terms into one least-squares system, so a
+new term (a prior, a temporal smoothness term, ...) is one more class with a
+``residuals(model, state) -> (r, J)`` method, touching none of the others.
+
+The two terms of the report:
+
+* :class:`CloudToModel` -- ``E1``: the metaball distance ``d(X_i, a)`` of every
+  cloud point to the model's surface.
+* :class:`ModelToCloud` -- ``E2``: points sampled on the model's surface (fixed
+  to their bones) pulled toward the cloud by a distance field
+  (:mod:`handtrack.fit.distance_map`). Only the points a camera at the
+  viewpoint could see may be kept (:func:`visible_samples`).
+
+Weights and normalisation
+-------------------------
+The report's ``F2 = K E1 + (1 - K) E2`` sums over very different point counts
+(10 000 cloud points against a few hundred model points), so ``K`` would have
+to change with them. Here each term's sum is divided by its number of rows:
+``F = sum_k w_k * mean_i rho(r_ki)`` -- with ``w = (K, 1 - K)`` this is
+``K * mean(d1^2) + (1 - K) * mean(d2^2)``, in mm^2, whatever the counts. The
+stacked residuals are ``sqrt(w_k / n_k) * r_k`` so ``|r|^2 = F``.
+
+Robust loss
+-----------
+With ``robust_mm=c`` a term's squared residuals become Huber's
+``rho(r) = r^2`` for ``|r| <= c`` and ``2 c |r| - c^2`` beyond; the solver
+still sees plain least squares with residual ``sign(r) sqrt(rho(r))`` and
+Jacobian ``rho'(r) / (2 sqrt(rho)) * J`` (a square-root, IRLS-style weight
+recomputed at every evaluation), whose gradient is exactly that of
+``sum rho / 2``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, Sequence
+
+import numpy as np
+
+
+class SurfaceSamples(NamedTuple):
+    """Points on the model's surface, each fixed to a bone (the E2 term's model points).
+
+    Attributes
+    ----------
+    local : ndarray, shape (M, 3)
+        Positions in the rest hand frame (mm), for ``model.attached_points``.
+    bones : ndarray of int, shape (M,)
+        The bone each point is fixed to.
+    normals : ndarray, shape (M, 3)
+        Outward unit normals in the rest frame of their bone (the world
+        normal at a pose is ``Rb[bone] @ normal``).
+    """
+
+    local: np.ndarray
+    bones: np.ndarray
+    normals: np.ndarray
+
+
+def huber(r: np.ndarray, J: np.ndarray | None, scale: float):
+    """Square-root Huber residuals: ``r' = sign(r) sqrt(rho(r))`` and ``J'``.
+
+    Parameters
+    ----------
+    r : ndarray, shape (m,)
+    J : ndarray, shape (m, P), or None
+        Modified in place (rows of the outliers) when given.
+    scale : float
+        Huber's ``c`` (mm): quadratic below, linear above.
+
+    Returns
+    -------
+    r2 : ndarray, shape (m,)
+        ``r2 ** 2 = rho(r)``.
+    J2 : ndarray or None
+    """
+    a = np.abs(r)
+    out = a > scale
+    if not out.any():
+        return r, J
+    r2 = r.copy()
+    s = np.sqrt(2.0 * scale * a[out] - scale * scale)
+    r2[out] = np.sign(r[out]) * s
+    if J is not None:
+        J[out] *= (scale / s)[:, None]
+    return r2, J
+
+
+class Term(Protocol):
+    """What the :class:`Objective` needs from an energy term."""
+
+    name: str
+
+    def residuals(self, model, state, jacobian: bool = True):
+        """Residuals (m,) in mm and, when asked, their Jacobian (m, P) wrt the full params."""
+        ...
+
+
+class CloudToModel:
+    """E1: the signed distance of every cloud point to the model (report 4, ``F1``).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        The cloud (mm).
+    robust_mm : float, optional
+        Huber scale (mm); None for plain squares.
+    """
+
+    name = "e1"
+
+    def __init__(self, points, robust_mm: float | None = None):
+        self.points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        self.robust_mm = robust_mm
+
+    def __len__(self) -> int:
+        return self.points.shape[0]
+
+    def residuals(self, model, state, jacobian: bool = True):
+        """``d(X_i, a)`` (N,) and ``dd/da`` (N, P)."""
+        if jacobian:
+            r, _, J = model.distance_and_jacobian(self.points, state)
+        else:
+            r, J = model.distance(self.points, state), None
+        if self.robust_mm is not None:
+            r, J = huber(r, J, self.robust_mm)
+        return r, J
+
+
+class ModelToCloud:
+    """E2: the distance from points on the model's surface to the cloud.
+
+    Parameters
+    ----------
+    samples : SurfaceSamples
+        Model points fixed to bones (see
+        :func:`handtrack.fit.frame.model_surface_samples`).
+    field : callable
+        ``field(X) -> (d (M,), grad (M, 3))``: distance to the cloud, e.g. a
+        :class:`~handtrack.fit.distance_map.DistanceMap` or
+        :class:`~handtrack.fit.distance_map.NearestCloudPoint`.
+    mask : ndarray of bool, shape (M,), optional
+        The samples that count (e.g. those visible); all when None.
+    robust_mm : float, optional
+        Huber scale (mm); None for plain squares.
+    """
+
+    name = "e2"
+
+    def __init__(self, samples: SurfaceSamples, field, mask=None, robust_mm: float | None = None):
+        self.samples = samples
+        self.field = field
+        self.robust_mm = robust_mm
+        self.set_mask(mask)
+
+    def set_mask(self, mask) -> None:
+        """Choose the samples that count (all when None)."""
+        local, bones, _ = self.samples
+        self.mask = (np.ones(local.shape[0], dtype=bool) if mask is None
+                     else np.asarray(mask, dtype=bool).copy())
+        if mask is None:
+            self._local = np.ascontiguousarray(local)
+            self._bones = np.ascontiguousarray(bones, dtype=np.int64)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            self._local = np.ascontiguousarray(local[mask])
+            self._bones = np.ascontiguousarray(bones[mask], dtype=np.int64)
+
+    def __len__(self) -> int:
+        return self._local.shape[0]
+
+    def residuals(self, model, state, jacobian: bool = True):
+        """Distance to the cloud (M,) of each counted sample and its Jacobian (M, P)."""
+        if len(self) == 0:
+            return np.zeros(0), np.zeros((0, model.n_params)) if jacobian else None
+        if jacobian:
+            X, JX = model.attached_points(self._local, self._bones, state, jacobian=True)
+            r, grad = self.field(X)
+            J = np.einsum("mi,mip->mp", grad, JX)
+        else:
+            X = model.attached_points(self._local, self._bones, state)
+            r, J = self.field(X)[0], None
+        if self.robust_mm is not None:
+            r, J = huber(r, J, self.robust_mm)
+        return r, J
+
+
+def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str = "occlusion",
+                    tol_mm: float = 2.0) -> np.ndarray:
+    """Which model samples a camera at ``viewpoint`` could see.
+
+    Parameters
+    ----------
+    model : HandModel
+    state : PoseState or array_like
+        The pose.
+    samples : SurfaceSamples
+    viewpoint : array_like, shape (3,)
+        The camera centre (mm, world).
+    mode : {'none', 'normal', 'occlusion'}
+        ``'none'``: all; ``'normal'``: those whose outward normal faces the
+        viewpoint (``n . (V - X) > 0``); ``'occlusion'``: of those, the ones
+        whose line of sight enters no ellipsoid of the model more than
+        ``tol_mm`` before reaching them (the model's own parts hiding it).
+    tol_mm : float
+        Slack of the occlusion test along the ray (mm): the blend makes the
+        surface bulge a little past the ellipsoids.
+
+    Returns
+    -------
+    mask : ndarray of bool, shape (M,)
+    """
+    local, bones, normals = samples
+    M = local.shape[0]
+    if mode == "none" or M == 0:
+        return np.ones(M, dtype=bool)
+    if mode not in ("normal", "occlusion"):
+        raise ValueError(f"unknown visibility mode {mode!r}: expected 'none', 'normal' or "
+                         "'occlusion'")
+    st = model.pose(state)
+    X = model.attached_points(local, bones, st)
+    n = np.einsum("mij,mj->mi", st.Rb[bones], normals)
+    V = np.asarray(viewpoint, dtype=np.float64).reshape(3)
+    ray = X - V
+    mask = np.einsum("mi,mi->m", n, ray) < 0.0
+    if mode == "normal" or not mask.any():
+        return mask
+    # line of sight V + t u, t in [0, |X - V|], against every ellipsoid (unit sphere in its frame)
+    idx = np.flatnonzero(mask)
+    tX = np.linalg.norm(ray[idx], axis=1)
+    u = ray[idx] / tX[:, None]
+    C, W, H = model.ellipsoids(st)            # (E, 3), (E, 3, 3) columns = axes, (E, 3)
+    o = np.einsum("eki,ek->ei", W, V[None, :] - C) / H          # (E, 3)
+    d = np.einsum("eki,mk->mei", W, u) / H[None]                # (M', E, 3)
+    qa = np.einsum("mei,mei->me", d, d)
+    qb = np.einsum("mei,ei->me", d, o)
+    qc = np.einsum("ei,ei->e", o, o) - 1.0
+    disc = qb * qb - qa * qc[None, :]
+    hit = disc > 0.0
+    t_in = np.where(hit, (-qb - np.sqrt(np.where(hit, disc, 0.0))) / qa, np.inf)
+    occluded = np.any(hit & (t_in < tX[:, None] - tol_mm) & (t_in > 0.0), axis=1)
+    # the viewpoint inside an ellipsoid (never for a camera) would hide nothing by this test
+    mask[idx[occluded]] = False
+    return mask
+
+
+class Objective:
+    """Weighted terms stacked into one least-squares system.
+
+    Parameters
+    ----------
+    terms : sequence of Term
+    weights : sequence of float
+        One per term, >= 0.
+    normalise : bool
+        Divide each term's sum of squares by its number of rows (see the
+        module's notes), so ``F = sum_k w_k mean(r_k^2)``.
+    """
+
+    def __init__(self, terms: Sequence[Term], weights: Sequence[float], normalise: bool = True):
+        if len(terms) != len(weights):
+            raise ValueError("one weight per term")
+        if any(w < 0 for w in weights):
+            raise ValueError("weights must be >= 0")
+        self.terms = list(terms)
+        self.weights = [float(w) for w in weights]
+        self.normalise = normalise
+
+    def residuals(self, model, params, jacobian: bool = True):
+        """Stacked scaled residuals (m,) and Jacobian (m, P) wrt the full params.
+
+        ``|r|^2`` is the energy ``F``.
+        """
+        st = model.pose(params)
+        rs, Js = [], []
+        for term, w in zip(self.terms, self.weights, strict=True):
+            if w == 0.0:
+                continue
+            r, J = term.residuals(model, st, jacobian=jacobian)
+            n = r.shape[0]
+            if n == 0:
+                continue
+            s = np.sqrt(w / n) if self.normalise else np.sqrt(w)
+            rs.append(r * s)
+            if jacobian:
+                J *= s
+                Js.append(J)
+        if not rs:
+            return np.zeros(0), (np.zeros((0, model.n_params)) if jacobian else None)
+        r = rs[0] if len(rs) == 1 else np.concatenate(rs)
+        if not jacobian:
+            return r, None
+        J = Js[0] if len(Js) == 1 else np.concatenate(Js, axis=0)
+        return r, J
+
+    def energies_from_residuals(self, r) -> dict:
+        """Per-term means (mm^2) and ``'total'`` from the stacked residuals of :meth:`residuals`.
+
+        Terms of weight 0 (absent from ``r``) are reported as NaN.
+        """
+        out = {}
+        total = 0.0
+        off = 0
+        for term, w in zip(self.terms, self.weights, strict=True):
+            if w == 0.0:
+                out[term.name] = float("nan")
+                continue
+            n = len(term)
+            block = r[off:off + n]
+            off += n
+            ss = float(block @ block) / w  # undo the weight: sum (or mean) of rho
+            out[term.name] = ss
+            total += w * ss
+        out["total"] = total
+        return out
+
+    def energies(self, model, params) -> dict:
+        """Each term's mean (robustified) squared residual (mm^2), by name, and ``'total'``.
+
+        ``total = sum_k w_k * mean_k`` (with ``normalise``; else the weighted sums).
+        """
+        st = model.pose(params)
+        out = {}
+        total = 0.0
+        for term, w in zip(self.terms, self.weights, strict=True):
+            r, _ = term.residuals(model, st, jacobian=False)
+            ss = float(r @ r)
+            n = r.shape[0]
+            mean = ss / n if n else 0.0
+            out[term.name] = mean if self.normalise else ss
+            total += w * out[term.name]
+        out["total"] = total
+        return out

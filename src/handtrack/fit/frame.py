@@ -1,0 +1,402 @@
+"""Fit the hand model to one frame's cloud (report 4).
+
+``fit_frame`` minimises ``F = K E1 + (1 - K) E2`` (per-point means, see
+:mod:`handtrack.fit.energy`) over a model variant's free parameters with our
+Levenberg-Marquardt (:mod:`handtrack.fit.lm`), starting from a given pose
+(the previous frame's result when tracking). The variant maps free to full
+parameters linearly, ``full = A free + b``, so ``J_free = J_full A``; its
+``project`` (min/max limits) runs after every step, and the global rotation
+vector is re-wrapped into ``|r| <= pi``.
+
+>>> samples = model_surface_samples(model, a0)          # once per sequence
+>>> res = fit_frame(variant, cloud, a0, FitSettings(), model_samples=samples)
+>>> res.params_full, res.energy, res.iterations, res.time_ms
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handtrack.fit.distance_map import make_field
+from handtrack.fit.energy import (
+    CloudToModel,
+    ModelToCloud,
+    Objective,
+    SurfaceSamples,
+    visible_samples,
+)
+from handtrack.fit.lm import levenberg_marquardt
+
+
+@dataclass
+class FitSettings:
+    """Settings of :func:`fit_frame`.
+
+    Attributes
+    ----------
+    K : float
+        Weight of E1 (cloud -> model) against E2 (model -> cloud), in [0, 1].
+    max_iter : int
+        Cap on LM trial steps per frame.
+    ftol : float
+        Stop when a step decreases the energy by less than this fraction.
+    xtol : float
+        Stop when the step (in free parameters) is below this, relative.
+    e1_points : int or None
+        E1 sums over a random subset of at most this many cloud points (the
+        same subset through the frame's iterations); None for all. E2's
+        distance field always uses the whole cloud.
+    seed : int
+        Seed of that subset.
+    robust : bool
+        Huber loss on both terms (scale ``robust_mm``).
+    robust_mm : float
+        Huber scale (mm).
+    e2_mode : {'edt', 'kdtree'}
+        E2's distance to the cloud: the voxel distance map (report) or the
+        exact nearest cloud point.
+    voxel_mm : float
+        Voxel edge of the distance map (``'edt'``).
+    map_margin_mm : float
+        The distance map covers the cloud's box grown by this.
+    n_model_points : int
+        Number of model surface points of E2 (before visibility).
+    sample_spacing_mm : float
+        Grid spacing of the marching cubes giving those points.
+    visibility : {'none', 'normal', 'occlusion'}
+        Which model points count in E2 (see
+        :func:`handtrack.fit.energy.visible_samples`), decided once per frame
+        at the start pose.
+    visibility_passes : int
+        Fits per frame: after each but the last, the counted model points are
+        chosen again at the result and the fit goes on (>= 1; for starts far
+        from the answer, where the start's visible set is wrong). A pass runs
+        only when more than ``visibility_change`` of the samples changed.
+    visibility_change : float
+        See ``visibility_passes`` (a fraction of the model points).
+    viewpoint : tuple of 3 float
+        The camera centre (world, mm), used when ``fit_frame`` gets none.
+    rigid_iter : int
+        Before the full fit, up to this many LM steps on the global pose
+        alone (the free parameters that move the hand frame): aligning the
+        palm first keeps the fingers out of wrong minima. 0 to skip.
+    rigid_ftol : float
+        ``ftol`` of that first stage.
+    damping0 : float
+        Initial LM damping.
+    """
+
+    K: float = 0.8
+    max_iter: int = 8
+    ftol: float = 1e-3
+    xtol: float = 1e-6
+    e1_points: int | None = 2500
+    seed: int = 0
+    robust: bool = False
+    robust_mm: float = 10.0
+    e2_mode: str = "kdtree"
+    voxel_mm: float = 2.5
+    map_margin_mm: float = 20.0
+    n_model_points: int = 600
+    sample_spacing_mm: float = 3.5
+    visibility: str = "occlusion"
+    visibility_passes: int = 2
+    visibility_change: float = 0.02
+    viewpoint: tuple = (0.0, 0.0, 0.0)
+    rigid_iter: int = 5
+    rigid_ftol: float = 1e-2
+    damping0: float = 1e-3
+
+    def __post_init__(self):
+        if not 0.0 <= self.K <= 1.0:
+            raise ValueError(f"K must be in [0, 1], got {self.K}")
+        if self.e2_mode not in ("edt", "kdtree"):
+            raise ValueError(f"e2_mode must be 'edt' or 'kdtree', got {self.e2_mode!r}")
+        if self.visibility not in ("none", "normal", "occlusion"):
+            raise ValueError("visibility must be 'none', 'normal' or 'occlusion', "
+                             f"got {self.visibility!r}")
+        if self.e1_points is not None and self.e1_points < 1:
+            raise ValueError("e1_points must be >= 1 or None")
+        if self.visibility_passes < 1:
+            raise ValueError("visibility_passes must be >= 1")
+        if self.max_iter < 0:
+            raise ValueError("max_iter must be >= 0")
+
+
+@dataclass
+class FrameResult:
+    """The outcome of :func:`fit_frame`.
+
+    Attributes
+    ----------
+    params_full : ndarray, shape (P,)
+    params_free : ndarray, shape (n_free,)
+    energy : float
+        ``F = K e1 + (1 - K) e2`` at the result (mm^2).
+    e1 : float
+        Mean squared (robustified) distance of the E1 cloud points (the
+        ``e1_points`` subset) to the model (mm^2).
+    e2 : float
+        Mean squared distance of the counted model points to the cloud (mm^2);
+        NaN when ``K == 1``.
+    iterations : int
+        LM trial steps.
+    time_ms : float
+        Wall time of the whole call (distance field included).
+    status : str
+        Why LM stopped (see :data:`handtrack.fit.lm.STATUS_MESSAGES`).
+    n_eval : int
+        Energy evaluations.
+    n_model_points : int
+        Model points counted in E2 (after visibility).
+    """
+
+    params_full: np.ndarray
+    params_free: np.ndarray
+    energy: float
+    e1: float
+    e2: float
+    iterations: int
+    time_ms: float
+    status: str
+    n_eval: int = 0
+    n_model_points: int = 0
+
+
+@dataclass
+class IdentityVariant:
+    """A variant whose free parameters are all the model's (``A = I``, ``b = 0``).
+
+    Same interface as ``handtrack.model.variants.ModelVariant``; the project's
+    variants add couplings and a reduced set.
+    """
+
+    model: object
+    A: np.ndarray = field(init=False)
+    b: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        P = self.model.n_params
+        self.A = np.eye(P)
+        self.b = np.zeros(P)
+
+    @property
+    def n_free(self) -> int:
+        return self.model.n_params
+
+    def to_full(self, free) -> np.ndarray:
+        return np.asarray(free, dtype=np.float64).copy()
+
+    def from_full(self, full) -> np.ndarray:
+        return np.asarray(full, dtype=np.float64).copy()
+
+    def project(self, free) -> np.ndarray:
+        return np.clip(free, self.model.lower, self.model.upper)
+
+    def jacobian_full_to_free(self, J) -> np.ndarray:
+        return J
+
+
+def wrap_rotvec(r) -> np.ndarray:
+    """The same rotation with ``|r| <= pi``: ``r (1 - 2 pi / |r|)`` when ``|r| > pi``."""
+    r = np.asarray(r, dtype=np.float64)
+    n = float(np.linalg.norm(r))
+    if n <= np.pi:
+        return r.copy()
+    # r and r (1 - 2 pi k / |r|) are the same rotation; bring the angle into [-pi, pi]
+    k = np.floor((n + np.pi) / (2.0 * np.pi))
+    return r * (1.0 - 2.0 * np.pi * k / n)
+
+
+def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | None = 600,
+                          seed: int = 0) -> SurfaceSamples:
+    """Points on the model's surface fixed to their bones (the E2 term's model points).
+
+    Marching cubes (``skimage.measure.marching_cubes``) of the model's
+    distance on a grid of ``spacing_mm`` around the model at ``params``, a
+    random subset of at most ``n_max`` vertices, each fixed to the bone of its
+    closest ellipsoid (``model.attach``). Build once per sequence and reuse.
+
+    Parameters
+    ----------
+    model : HandModel
+    params : array_like, shape (P,)
+        The pose of the model when sampling (any pose works; the points move
+        with their bones).
+    spacing_mm : float
+        Grid spacing (mm).
+    n_max : int or None
+        Keep at most this many points (all when None).
+    seed : int
+        Seed of the subset.
+
+    Returns
+    -------
+    SurfaceSamples
+        ``(local (M, 3), bones (M,), normals (M, 3))``.
+    """
+    from skimage.measure import marching_cubes
+
+    st = model.pose(params)
+    C, _, half = model.ellipsoids(st)
+    reach = half.max(axis=1)[:, None]
+    pad = 2.0 * spacing_mm
+    lo = (C - reach).min(axis=0) - pad
+    hi = (C + reach).max(axis=0) + pad
+    n = np.ceil((hi - lo) / spacing_mm).astype(int) + 1
+    axes = [lo[k] + spacing_mm * np.arange(n[k]) for k in range(3)]
+    G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    vol = model.distance(G, st).reshape(tuple(n))
+    verts, _, _, _ = marching_cubes(vol, level=0.0, spacing=(spacing_mm,) * 3)
+    X = verts + lo
+    if n_max is not None and X.shape[0] > n_max:
+        rng = np.random.default_rng(seed)
+        X = X[np.sort(rng.choice(X.shape[0], size=n_max, replace=False))]
+    local, bones = model.attach(X, st)
+    _, grad, _ = model.distance_and_jacobian(X, st)
+    nw = grad / np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-12)
+    normals = np.einsum("mji,mj->mi", st.Rb[bones], nw)  # Rb^T n
+    return SurfaceSamples(local, bones.astype(np.int64), normals)
+
+
+def build_objective(model, points, start_params, settings: FitSettings,
+                    samples: SurfaceSamples | None, viewpoint) -> Objective:
+    """The objective ``fit_frame`` minimises, for a cloud and a start pose.
+
+    E2's distance field is built here from the cloud, once; the visible model
+    points are chosen at ``start_params``.
+    """
+    s = settings
+    robust = s.robust_mm if s.robust else None
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    sub = pts
+    if s.e1_points is not None and pts.shape[0] > s.e1_points:
+        rng = np.random.default_rng(s.seed)
+        sub = pts[np.sort(rng.choice(pts.shape[0], size=s.e1_points, replace=False))]
+    e1 = CloudToModel(sub, robust_mm=robust)
+    terms, weights = [e1], [s.K]
+    if s.K < 1.0:
+        if samples is None:
+            samples = model_surface_samples(model, start_params, s.sample_spacing_mm,
+                                            s.n_model_points)
+        fld = make_field(pts, s.e2_mode, voxel_mm=s.voxel_mm, margin_mm=s.map_margin_mm)
+        mask = visible_samples(model, start_params, samples, viewpoint, s.visibility)
+        terms.append(ModelToCloud(samples, fld, mask=mask, robust_mm=robust))
+        weights.append(1.0 - s.K)
+    return Objective(terms, weights)
+
+
+def fit_frame(variant, points, init_full_params, settings: FitSettings | None = None,
+              model_samples: SurfaceSamples | None = None, viewpoint=None) -> FrameResult:
+    """Fit the model to one cloud from a start pose.
+
+    Parameters
+    ----------
+    variant : ModelVariant
+        ``.model`` (a HandModel), ``.A`` (P, n_free), ``.to_full``,
+        ``.from_full``, ``.project``, ``.jacobian_full_to_free``.
+    points : array_like, shape (N, 3)
+        The cloud (world, mm).
+    init_full_params : array_like, shape (P,)
+        Start pose (full parameters).
+    settings : FitSettings, optional
+    model_samples : SurfaceSamples, optional
+        E2's model points; built at the start pose when None (slow: build once
+        per sequence with :func:`model_surface_samples` and pass them).
+    viewpoint : array_like, shape (3,), optional
+        Camera centre for E2's visibility; ``settings.viewpoint`` when None.
+
+    Returns
+    -------
+    FrameResult
+    """
+    t0 = time.perf_counter()
+    s = settings if settings is not None else FitSettings()
+    model = variant.model
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        raise ValueError("the cloud is empty")
+    a0 = np.asarray(init_full_params, dtype=np.float64).reshape(model.n_params)
+    vp = s.viewpoint if viewpoint is None else viewpoint
+    obj = build_objective(model, pts, a0, s, model_samples, vp)
+
+    def project(x):
+        x = variant.project(x)
+        full = variant.to_full(x)
+        if float(full[3:6] @ full[3:6]) > np.pi * np.pi:
+            full[3:6] = wrap_rotvec(full[3:6])
+            x = variant.project(variant.from_full(full))
+        return x
+
+    cache = {}
+
+    def fun(x):
+        # the full stage starts where the rigid stage stopped: reuse that evaluation
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        if key in cache:
+            return cache[key]
+        r, J = obj.residuals(model, variant.to_full(x))
+        out = (r, variant.jacobian_full_to_free(J))
+        best = cache.get("best")
+        c = float(out[0] @ out[0])
+        cache.clear()
+        if best is not None and best[0] < c:
+            cache["best"] = best
+            cache[best[1]] = best[2]
+        else:
+            cache["best"] = (c, key, out)
+        cache[key] = out
+        return out
+
+    x0 = variant.project(variant.from_full(a0))
+    n_iter = n_eval = 0
+    if s.rigid_iter > 0:
+        # stage 1: the global pose alone (free parameters whose columns move tx..rz)
+        rigid = np.flatnonzero(np.any(np.asarray(variant.A)[:6] != 0.0, axis=0))
+        if 0 < rigid.size < x0.size:
+            base = x0.copy()
+
+            def expand(z):
+                x = base.copy()
+                x[rigid] = z
+                return x
+
+            def fun_rigid(z):
+                r, J = fun(expand(z))
+                return r, J[:, rigid]
+
+            res1 = levenberg_marquardt(fun_rigid, x0[rigid],
+                                       project=lambda z: project(expand(z))[rigid],
+                                       max_iter=s.rigid_iter, ftol=s.rigid_ftol, xtol=s.xtol,
+                                       damping0=s.damping0)
+            x0 = expand(res1.x)
+            n_iter, n_eval = res1.n_iter, res1.n_eval
+    e2 = obj.terms[1] if len(obj.terms) > 1 else None
+    mask = e2.mask if e2 is not None else None
+    for k in range(s.visibility_passes):
+        if k > 0:
+            if e2 is None or s.visibility == "none":
+                break
+            # the counted model points were chosen at the start pose: choose again at the result
+            new = visible_samples(model, variant.to_full(x0), e2.samples, vp, s.visibility)
+            if np.count_nonzero(new != mask) <= s.visibility_change * mask.size:
+                break
+            mask = new
+            e2.set_mask(mask)
+            cache.clear()
+        res = levenberg_marquardt(fun, x0, project=project, max_iter=s.max_iter,
+                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0)
+        n_iter += res.n_iter
+        n_eval += res.n_eval
+        x0 = res.x
+    en = obj.energies_from_residuals(res.r)
+    full = variant.to_full(res.x)
+    return FrameResult(
+        params_full=full, params_free=res.x, energy=en["total"], e1=en["e1"],
+        e2=en.get("e2", float("nan")), iterations=n_iter,
+        time_ms=(time.perf_counter() - t0) * 1e3, status=res.status, n_eval=n_eval,
+        n_model_points=len(e2) if e2 is not None else 0,
+    )

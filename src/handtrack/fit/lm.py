@@ -1,0 +1,202 @@
+"""Levenberg-Marquardt on the normal equations, with projection (report 4).
+
+Minimises ``cost(x) = 0.5 * |r(x)|^2`` for a residual function
+``fun(x) -> (r, J)`` (``r`` shape (m,), ``J`` shape (m, n)). Each iteration
+solves Marquardt's damped normal equations::
+
+    (J^T J + lambda * D) delta = -J^T r,      D = diag(J^T J)
+
+(scaled so the damping is invariant to the units of each parameter), moves to
+``x' = project(x + delta)`` and accepts the step when the cost decreases.
+The damping follows Nielsen's rule: on acceptance ``lambda *= max(1/3,
+1 - (2 rho - 1)^3)`` with ``rho`` the ratio of actual to predicted decrease,
+on rejection ``lambda *= nu, nu *= 2``.
+
+Bounds enter only through ``project`` (e.g. clipping to min/max limits).
+When the projection stops a coordinate from moving at all (it sits on a
+bound and the step pushes outward), that coordinate is frozen and the step is
+solved again without it, so the other coordinates get the best step that the
+bound allows.
+
+>>> res = levenberg_marquardt(fun, x0, project=lambda x: np.clip(x, lo, hi))
+>>> res.x, res.cost, res.status
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+#: Why the solver stopped.
+STATUS_MESSAGES = {
+    "ftol": "the relative decrease of the cost fell below ftol",
+    "xtol": "the step fell below xtol",
+    "gtol": "the gradient fell below gtol",
+    "max_iter": "the iteration cap was reached",
+    "stalled": "no step decreased the cost (damping exhausted)",
+}
+
+
+@dataclass
+class LMResult:
+    """What :func:`levenberg_marquardt` found.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n,)
+    cost : float
+        ``0.5 * |r(x)|^2`` at ``x``.
+    r : ndarray, shape (m,)
+        Residuals at ``x``.
+    n_iter : int
+        Trial steps taken (each one linear solve and one evaluation).
+    n_accepted : int
+        Steps that decreased the cost.
+    n_eval : int
+        Calls of ``fun`` (the first at ``x0`` included).
+    status : str
+        One of :data:`STATUS_MESSAGES`.
+    damping : float
+        The final ``lambda``.
+    """
+
+    x: np.ndarray
+    cost: float
+    r: np.ndarray
+    n_iter: int
+    n_accepted: int
+    n_eval: int
+    status: str
+    damping: float
+
+    @property
+    def message(self) -> str:
+        return STATUS_MESSAGES[self.status]
+
+
+def _solve(H, g, lam, diag_floor, free):
+    """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates."""
+    n = g.shape[0]
+    delta = np.zeros(n)
+    idx = np.flatnonzero(free)
+    if idx.size == 0:
+        return delta
+    Hf = H[np.ix_(idx, idx)].copy()
+    D = np.maximum(np.diagonal(Hf), diag_floor)
+    Hf[np.diag_indices_from(Hf)] += lam * D
+    try:
+        L = np.linalg.cholesky(Hf)
+        y = np.linalg.solve(L, -g[idx])
+        delta[idx] = np.linalg.solve(L.T, y)
+    except np.linalg.LinAlgError:
+        delta[idx] = np.linalg.lstsq(Hf, -g[idx], rcond=None)[0]
+    return delta
+
+
+def levenberg_marquardt(
+    fun: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    x0,
+    *,
+    project: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_iter: int = 100,
+    ftol: float = 1e-8,
+    xtol: float = 1e-8,
+    gtol: float = 1e-10,
+    damping0: float = 1e-3,
+    max_damping: float = 1e12,
+) -> LMResult:
+    """Minimise ``0.5 |r(x)|^2`` by Levenberg-Marquardt with projection.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x) -> (r, J)``: residuals, shape (m,), and their Jacobian,
+        shape (m, n).
+    x0 : array_like, shape (n,)
+        Start; it is projected first.
+    project : callable, optional
+        ``project(x) -> x``: maps a point onto the feasible set (e.g. clips
+        to bounds); applied after every step. Identity when None.
+    max_iter : int
+        Cap on the number of trial steps (linear solves + evaluations).
+    ftol : float
+        Stop when an accepted step decreases the cost by less than
+        ``ftol * cost``.
+    xtol : float
+        Stop when ``|step| < xtol * (xtol + |x|)``.
+    gtol : float
+        Stop when ``max |J^T r|`` over the coordinates free to move is below
+        ``gtol``.
+    damping0 : float
+        Initial ``lambda`` (relative to ``diag(J^T J)``).
+    max_damping : float
+        Give up (status ``'stalled'``) when ``lambda`` exceeds this.
+
+    Returns
+    -------
+    LMResult
+    """
+    proj = project if project is not None else (lambda v: v)
+    x = np.array(proj(np.asarray(x0, dtype=np.float64).copy()), dtype=np.float64)
+    r, J = fun(x)
+    n_eval = 1
+    cost = 0.5 * float(r @ r)
+    lam = float(damping0)
+    nu = 2.0
+    n_iter = 0
+    n_acc = 0
+    need_system = True
+    status = "max_iter"
+    H = g = None
+    while True:
+        if n_iter >= max_iter:
+            status = "max_iter"
+            break
+        if need_system:
+            H = J.T @ J
+            g = J.T @ r
+            diag_floor = 1e-12 * max(float(np.max(np.diagonal(H), initial=0.0)), 1e-300)
+            need_system = False
+        free = np.ones(x.shape[0], dtype=bool)
+        delta = _solve(H, g, lam, diag_floor, free)
+        x_new = np.asarray(proj(x + delta), dtype=np.float64)
+        # freeze coordinates the projection stopped dead, then solve again
+        blocked = (x_new == x) & (delta != 0.0)
+        if blocked.any():
+            free &= ~blocked
+            delta = _solve(H, g, lam, diag_floor, free)
+            x_new = np.asarray(proj(x + delta), dtype=np.float64)
+        if free.any() and np.max(np.abs(g[free])) < gtol:
+            status = "gtol"
+            break
+        step = x_new - x
+        if np.linalg.norm(step) < xtol * (xtol + np.linalg.norm(x)):
+            status = "xtol"
+            break
+        n_iter += 1
+        r_new, J_new = fun(x_new)
+        n_eval += 1
+        cost_new = 0.5 * float(r_new @ r_new)
+        # predicted decrease of the quadratic model along the taken step
+        pred = -(float(g @ step) + 0.5 * float(step @ (H @ step)))
+        actual = cost - cost_new
+        if np.isfinite(cost_new) and actual > 0.0:
+            rho = actual / pred if pred > 0.0 else 0.0
+            x, r, J, cost_old, cost = x_new, r_new, J_new, cost, cost_new
+            n_acc += 1
+            need_system = True
+            lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            if actual < ftol * cost_old:
+                status = "ftol"
+                break
+        else:
+            lam *= nu
+            nu *= 2.0
+            if lam > max_damping:
+                status = "stalled"
+                break
+    return LMResult(x=x, cost=cost, r=r, n_iter=n_iter, n_accepted=n_acc, n_eval=n_eval,
+                    status=status, damping=lam)
