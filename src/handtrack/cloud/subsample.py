@@ -1,0 +1,173 @@
+"""Uniform subsampling of a cloud: a fixed number of points per voxel.
+
+The report (section 5) plans to keep "a fixed number of points per voxel in
+order to have a more uniform repartition of the points": dense patches (close
+to a camera, or seen by several pairs) then weigh no more in the fit than
+sparse ones. :func:`voxel_subsample` keeps at most ``per_voxel`` random points
+in each cubic voxel and, given a target number of points instead of a voxel
+size, finds the voxel size by bisection.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["voxel_subsample", "voxel_count"]
+
+
+@njit(cache=True)
+def _keep_per_voxel(points, order, origin, inv_voxel, per_voxel, mark):
+    """Keep the first ``per_voxel`` points (in ``order``) of each voxel.
+
+    Voxels are found in an open-addressing hash table, so a call is O(N).
+    Returns the number kept; with ``mark`` (bool, N) also flags them.
+    """
+    n = order.shape[0]
+    size = 1
+    while size < 2 * n + 2:
+        size *= 2
+    mask = size - 1
+    kx = np.empty(size, np.int64)
+    ky = np.empty(size, np.int64)
+    kz = np.empty(size, np.int64)
+    cnt = np.zeros(size, np.int32)
+    kept = 0
+    do_mark = mark.shape[0] == n
+    for j in range(n):
+        i = order[j]
+        ix = np.int64(np.floor((points[i, 0] - origin[0]) * inv_voxel))
+        iy = np.int64(np.floor((points[i, 1] - origin[1]) * inv_voxel))
+        iz = np.int64(np.floor((points[i, 2] - origin[2]) * inv_voxel))
+        h = (ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791)
+        s = h & mask
+        while True:
+            if cnt[s] == 0:
+                kx[s] = ix
+                ky[s] = iy
+                kz[s] = iz
+                break
+            if kx[s] == ix and ky[s] == iy and kz[s] == iz:
+                break
+            s = (s + 1) & mask
+        cnt[s] += 1
+        if cnt[s] <= per_voxel:
+            kept += 1
+            if do_mark:
+                mark[j] = True
+    return kept
+
+
+def _prepare(points):
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64))
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
+    if len(pts) and not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite")
+    return pts
+
+
+def voxel_count(points, voxel_mm: float, per_voxel: int = 1) -> int:
+    """How many points :func:`voxel_subsample` keeps with this voxel size."""
+    pts = _prepare(points)
+    if len(pts) == 0:
+        return 0
+    origin = pts.min(axis=0)
+    order = np.arange(len(pts), dtype=np.int64)
+    return int(_keep_per_voxel(pts, order, origin, 1.0 / float(voxel_mm), int(per_voxel),
+                               np.zeros(0, np.bool_)))
+
+
+def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | None = None,
+                    per_voxel: int = 1, rng=0, max_iter: int = 40,
+                    return_voxel: bool = False):
+    """Keep at most ``per_voxel`` random points in each voxel.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 3)
+        The cloud (mm).
+    target_count : int, optional
+        Number of points wanted: the voxel size is found by bisection so that
+        the number kept is as close to it as the cloud allows.
+    voxel_mm : float, optional
+        Voxel side (mm); give this or ``target_count``.
+    per_voxel : int
+        Points kept per occupied voxel (all of them where a voxel has fewer).
+    rng : int, numpy Generator or None
+        Which points of a voxel are kept is random; the default seed makes it
+        reproducible.
+    max_iter : int
+        Bisection steps at most.
+    return_voxel : bool
+        Also return the voxel size used.
+
+    Returns
+    -------
+    indices : ndarray of int64, shape (M,)
+        Sorted indices of the kept points.
+    voxel_mm : float
+        Only with ``return_voxel``.
+
+    Notes
+    -----
+    Voxels are cubes aligned on the cloud's lowest corner. The number kept
+    falls, by steps, as the voxel grows; the bisection keeps the size whose
+    count is nearest the target (within 0.5% it stops).
+    """
+    pts = _prepare(points)
+    n = len(pts)
+    if per_voxel < 1:
+        raise ValueError(f"per_voxel must be at least 1, got {per_voxel}")
+    if (target_count is None) == (voxel_mm is None):
+        raise ValueError("give exactly one of target_count and voxel_mm")
+    gen = np.random.default_rng(rng)
+    order = gen.permutation(n).astype(np.int64)
+    origin = pts.min(axis=0) if n else np.zeros(3)
+    none = np.zeros(0, np.bool_)
+
+    def kept(v):
+        return _keep_per_voxel(pts, order, origin, 1.0 / v, int(per_voxel), none)
+
+    if voxel_mm is not None:
+        if not voxel_mm > 0:
+            raise ValueError(f"voxel_mm must be positive, got {voxel_mm}")
+        v = float(voxel_mm)
+    else:
+        target = int(target_count)
+        if target < 0:
+            raise ValueError(f"target_count must be >= 0, got {target_count}")
+        if n == 0 or target >= n:
+            idx = np.arange(n, dtype=np.int64)
+            return (idx, 0.0) if return_voxel else idx
+        extent = float(np.max(pts.max(axis=0) - origin))
+        hi = max(extent, 1e-9) * 1.001 + 1e-9  # one voxel: min(n, per_voxel) points
+        c_hi = kept(hi)
+        best_v, best_err = hi, abs(c_hi - target)
+        lo = hi
+        c_lo = c_hi
+        for _ in range(60):  # shrink until enough points survive
+            if c_lo >= target:
+                break
+            lo *= 0.5
+            c_lo = kept(lo)
+            if abs(c_lo - target) < best_err:
+                best_v, best_err = lo, abs(c_lo - target)
+        if c_lo >= target and c_hi <= target:
+            tol = max(1, int(0.005 * target))
+            for _ in range(int(max_iter)):
+                if best_err <= tol:
+                    break
+                mid = np.sqrt(lo * hi)
+                c = kept(mid)
+                if abs(c - target) < best_err:
+                    best_v, best_err = mid, abs(c - target)
+                if c >= target:
+                    lo = mid
+                else:
+                    hi = mid
+        v = best_v
+    mark = np.zeros(n, np.bool_)
+    _keep_per_voxel(pts, order, origin, 1.0 / v, int(per_voxel), mark)
+    idx = np.sort(order[mark])
+    return (idx, v) if return_voxel else idx
