@@ -192,3 +192,30 @@ def test_selection_keeps_adjacent_fingers_apart():
     sel = {int(best), *[int(k) for k in model.arch.ell_links[best] if k >= 0]}
     fingers = {names[k].split("_")[0] for k in sel}
     assert fingers in ({"middle"}, {"ring"})
+
+
+@pytest.mark.parametrize("kind,side", [("full", "right"), ("full", "left"), ("glove", "right"),
+                                       ("single", "left")])
+def test_fast_kernel_matches_the_reference_kernel(kind, side):
+    """The blocked float32/float64 path gives the plain per-point kernel's numbers."""
+    from handtrack.model import kernels
+
+    model = getattr(HandModel, kind)(default_hand(side))
+    m = model.arch
+    for _ in range(2):
+        a = random_pose(model, RNG)
+        X = np.vstack([points_near(model, a, 3000, RNG),
+                       RNG.uniform(-150, 150, (500, 3)) + a[:3]])  # and some far away
+        st = model.pose(a)
+        d0, g0, J0, best0 = kernels.metaball(X, st.centers, st.world_to_local, m.ell_half,
+                                             m.ell_links, m.ell_params, st.twists, m.blend,
+                                             True, m.n_params)
+        d, g, J = model.distance_and_jacobian(X, a)
+        np.testing.assert_array_equal(model.closest_ellipsoid(X, a), best0)
+        np.testing.assert_allclose(d, d0, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(g, g0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(J, J0, rtol=0, atol=1e-10 * np.abs(J0).max())
+        d1, g1 = model.distance_and_gradient(X, a)
+        np.testing.assert_array_equal(d1, d)
+        np.testing.assert_array_equal(g1, g)
+    assert model.distance(np.zeros((0, 3)), a).shape == (0,)

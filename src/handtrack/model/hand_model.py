@@ -65,6 +65,10 @@ class HandModel:
     def __init__(self, arch: ArticulatedModel, hand: HandMeasurements | None = None):
         self.arch = arch
         self.hand = hand
+        # the metaball's per-ellipsoid selection and Jacobian layout, fixed by the tree
+        self._chains = kernels.bone_chains(arch.ell_bone, arch.bone_parent)
+        self._prep = kernels.metaball_prepare(arch.ell_links, self._chains, arch.bone_dofs,
+                                              arch.n_params)
 
     # -- construction -------------------------------------------------------
     @classmethod
@@ -117,10 +121,9 @@ class HandModel:
             return params
         m = self.arch
         a = np.ascontiguousarray(params, dtype=np.float64).reshape(m.n_params)
-        Rb, cb, tw = kernels.forward(a, m.bone_parent, m.bone_origin, m.bone_dofs,
-                                     m.dof_axis, m.mirror)
-        C, A = kernels.world_ellipsoids(m.ell_bone, m.ell_center, m.ell_axes, m.bone_origin,
-                                        Rb, cb)
+        Rb, cb, tw, C, A = kernels.pose_arrays(a, m.bone_parent, m.bone_origin, m.bone_dofs,
+                                               m.dof_axis, m.mirror, m.ell_bone, m.ell_center,
+                                               m.ell_axes)
         return PoseState(a, Rb, cb, tw, C, A)
 
     def joints(self, params) -> np.ndarray:
@@ -140,14 +143,28 @@ class HandModel:
     def _points(self, points):
         return np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
-    def distance(self, points, params) -> np.ndarray:
-        """Signed metaball distance of each point to the surface, shape (N,) (mm)."""
+    def _metaball(self, points, params, mode: int):
+        """Run the metaball kernel: ``mode`` 0 distance, 1 and gradient, 2 and Jacobian."""
         st = self.pose(params)
         m = self.arch
-        d, _, _, _ = kernels.metaball(self._points(points), st.centers, st.world_to_local,
-                                      m.ell_half, m.ell_links, m.ell_params, st.twists,
-                                      m.blend, False, m.n_params)
-        return d
+        X = self._points(points)
+        n = X.shape[0]
+        best = np.empty(n, dtype=np.int64)
+        d = np.empty(n)
+        g = np.empty((n if mode >= 1 else 0, 3))
+        J = np.empty((n if mode == 2 else 0, m.n_params))
+        kernels.metaball_fast(X, st.centers, st.world_to_local, m.ell_half, self._prep,
+                              m.bone_dofs, st.twists, m.blend, mode, best, d, g, J)
+        return d, g, J, best
+
+    def distance(self, points, params) -> np.ndarray:
+        """Signed metaball distance of each point to the surface, shape (N,) (mm)."""
+        return self._metaball(points, params, 0)[0]
+
+    def distance_and_gradient(self, points, params):
+        """Distance (N,) and its gradient in X, ``d d / d X`` (N, 3)."""
+        d, g, _, _ = self._metaball(points, params, 1)
+        return d, g
 
     def distance_and_jacobian(self, points, params):
         """Distance, its gradient in X and its Jacobian in the parameters.
@@ -160,20 +177,18 @@ class HandModel:
         jac : ndarray, shape (N, P)
             ``d d / d params`` (per radian for angles, per mm for translation).
         """
-        st = self.pose(params)
-        m = self.arch
-        d, g, J, _ = kernels.metaball(self._points(points), st.centers, st.world_to_local,
-                                      m.ell_half, m.ell_links, m.ell_params, st.twists,
-                                      m.blend, True, m.n_params)
+        d, g, J, _ = self._metaball(points, params, 2)
         return d, g, J
 
     def closest_ellipsoid(self, points, params) -> np.ndarray:
-        """Index of each point's closest ellipsoid (by ``d3``), shape (N,)."""
+        """Index of each point's closest ellipsoid (by ``d3``), shape (N,).
+
+        The metaball's selection is this ellipsoid and those linked to it.
+        """
         st = self.pose(params)
-        m = self.arch
-        _, _, _, best = kernels.metaball(self._points(points), st.centers, st.world_to_local,
-                                         m.ell_half, m.ell_links, m.ell_params, st.twists,
-                                         m.blend, False, m.n_params)
+        X = self._points(points)
+        best = np.empty(X.shape[0], dtype=np.int64)
+        kernels.closest_ellipsoid(X, st.centers, st.world_to_local, self.arch.ell_half, best)
         return best
 
     def ellipsoids(self, params):

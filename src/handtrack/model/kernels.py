@@ -336,3 +336,558 @@ def metaball(points, C, A, H, links, ell_params, tw, blend, want_jac, P):
                 G[a, 1] = 0.0
                 G[a, 2] = 0.0
     return d_out, g_out, J, best
+
+
+# ---------------------------------------------------------------------------
+# The fast path (what HandModel uses): one call for the pose, one for the
+# distance. ``metaball`` above stays as the plain reference implementation.
+# ---------------------------------------------------------------------------
+
+@njit(cache=True)
+def pose_arrays(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, ell_bone,
+                ell_center, ell_axes):
+    """:func:`forward` and :func:`world_ellipsoids` in one call.
+
+    Returns
+    -------
+    Rb (B, 3, 3), cb (B, 3), tw (P, 6), C (E, 3), A (E, 3, 3)
+    """
+    Rb, cb, tw = forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror)
+    C, A = world_ellipsoids(ell_bone, ell_center, ell_axes, bone_origin, Rb, cb)
+    return Rb, cb, tw, C, A
+
+
+#: Two ellipsoids whose float32 ``d3`` are closer than this (mm, plus
+#: ``TIE_REL`` times the distance) are told apart again in float64.
+TIE_ABS = 2e-3
+TIE_REL = 1e-5
+
+
+@njit(cache=True, fastmath=True)
+def _closest_f32(xs, ys, zs, M32, C32, R32, b1, b2, idx):
+    """Pass 1 in float32, ellipsoid-major (vectorised over points).
+
+    Keeps the best and second best ``d3`` and the best ellipsoid of every
+    point. ``M32`` (E, 9) is ``diag(1/h) A`` row-major, ``C32`` (E, 3) the
+    centres relative to the points' reference, ``R32`` (E,) the smallest half
+    axes.
+    """
+    N = xs.shape[0]
+    E = C32.shape[0]
+    for i in range(N):
+        b1[i] = np.float32(np.inf)
+        b2[i] = np.float32(np.inf)
+        idx[i] = 0
+    one = np.float32(1.0)
+    tiny = np.float32(1e-30)
+    for e in range(E):
+        m0 = M32[e, 0]
+        m1 = M32[e, 1]
+        m2 = M32[e, 2]
+        m3 = M32[e, 3]
+        m4 = M32[e, 4]
+        m5 = M32[e, 5]
+        m6 = M32[e, 6]
+        m7 = M32[e, 7]
+        m8 = M32[e, 8]
+        c0 = C32[e, 0]
+        c1 = C32[e, 1]
+        c2 = C32[e, 2]
+        r = R32[e]
+        ee = np.int32(e)
+        for i in range(N):
+            x = xs[i] - c0
+            y = ys[i] - c1
+            z = zs[i] - c2
+            ux = m0 * x + m1 * y + m2 * z
+            uy = m3 * x + m4 * y + m5 * z
+            uz = m6 * x + m7 * y + m8 * z
+            q2 = max(ux * ux + uy * uy + uz * uz, tiny)
+            q = math.sqrt(q2)
+            n = math.sqrt(x * x + y * y + z * z)
+            d = n - n / q if q >= one else (q - one) * r
+            o1 = b1[i]
+            b2[i] = min(b2[i], max(o1, d))
+            better = d < o1
+            b1[i] = d if better else o1
+            idx[i] = ee if better else idx[i]
+
+
+@njit(cache=True)
+def _d3_world(X0, X1, X2, C, A, H, Rmin, e):
+    """``d3`` of ellipsoid ``e`` at a world point and its world gradient (float64)."""
+    x = X0 - C[e, 0]
+    y = X1 - C[e, 1]
+    z = X2 - C[e, 2]
+    px = A[e, 0, 0] * x + A[e, 0, 1] * y + A[e, 0, 2] * z
+    py = A[e, 1, 0] * x + A[e, 1, 1] * y + A[e, 1, 2] * z
+    pz = A[e, 2, 0] * x + A[e, 2, 1] * y + A[e, 2, 2] * z
+    d, lx, ly, lz = d3_local(px, py, pz, H[e, 0], H[e, 1], H[e, 2], Rmin[e])
+    gx = A[e, 0, 0] * lx + A[e, 1, 0] * ly + A[e, 2, 0] * lz
+    gy = A[e, 0, 1] * lx + A[e, 1, 1] * ly + A[e, 2, 1] * lz
+    gz = A[e, 0, 2] * lx + A[e, 1, 2] * ly + A[e, 2, 2] * lz
+    return d, gx, gy, gz
+
+
+@njit(cache=True)
+def _d3_world_value(X0, X1, X2, C, A, H, Rmin, e):
+    """``d3`` of ellipsoid ``e`` at a world point, float64, exactly as in :func:`_closest`."""
+    x = X0 - C[e, 0]
+    y = X1 - C[e, 1]
+    z = X2 - C[e, 2]
+    px = A[e, 0, 0] * x + A[e, 0, 1] * y + A[e, 0, 2] * z
+    py = A[e, 1, 0] * x + A[e, 1, 1] * y + A[e, 1, 2] * z
+    pz = A[e, 2, 0] * x + A[e, 2, 1] * y + A[e, 2, 2] * z
+    d, _, _, _ = d3_local(px, py, pz, H[e, 0], H[e, 1], H[e, 2], Rmin[e])
+    return d
+
+
+#: Points per block of pass 1.
+BLOCK1 = 1024
+
+
+@njit(cache=True)
+def _closest_setup(C, A, H):
+    """float32 constants of pass 1: ``diag(1/h) A`` (E, 9), centres - C[0] (E, 3), min axes."""
+    E = C.shape[0]
+    M32 = np.empty((E, 9), dtype=np.float32)
+    C32 = np.empty((E, 3), dtype=np.float32)
+    R32 = np.empty(E, dtype=np.float32)
+    Rmin = np.empty(E)
+    for e in range(E):
+        Rmin[e] = min(H[e, 0], min(H[e, 1], H[e, 2]))
+        for j in range(3):
+            for k in range(3):
+                M32[e, 3 * j + k] = A[e, j, k] / H[e, j]
+            C32[e, j] = C[e, j] - C[0, j]
+        R32[e] = Rmin[e]
+    return M32, C32, R32, Rmin
+
+
+@njit(cache=True)
+def _closest_block(points, i0, m, C, A, H, Rmin, M32, C32, R32, best, xs, ys, zs, b1, b2,
+                   idx):
+    """Pass 1 for ``points[i0:i0 + m]``: float32 over all ellipsoids, float64 on near ties."""
+    E = C.shape[0]
+    r0 = C[0, 0]
+    r1 = C[0, 1]
+    r2 = C[0, 2]
+    for t in range(m):
+        xs[t] = points[i0 + t, 0] - r0
+        ys[t] = points[i0 + t, 1] - r1
+        zs[t] = points[i0 + t, 2] - r2
+    _closest_f32(xs[:m], ys[:m], zs[:m], M32, C32, R32, b1[:m], b2[:m], idx[:m])
+    for t in range(m):
+        g1 = np.float64(b1[t])
+        if np.float64(b2[t]) - g1 > TIE_ABS + TIE_REL * abs(g1):
+            best[i0 + t] = idx[t]
+            continue
+        # a near tie: decide in float64 (the lowest index wins an exact tie)
+        X0 = points[i0 + t, 0]
+        X1 = points[i0 + t, 1]
+        X2 = points[i0 + t, 2]
+        dbest = np.inf
+        eb = 0
+        for e in range(E):
+            d = _d3_world_value(X0, X1, X2, C, A, H, Rmin, e)
+            if d < dbest:
+                dbest = d
+                eb = e
+        best[i0 + t] = eb
+
+
+@njit(cache=True)
+def closest_ellipsoid(points, C, A, H, best):
+    """Index of the closest ellipsoid (by float64 ``d3``) of every point, into ``best`` (N,).
+
+    A float32 pass over all ellipsoids, then a float64 pass over every
+    ellipsoid for the points whose two best float32 values are within
+    ``TIE_ABS + TIE_REL |d|`` of each other, far more than the float32
+    error; so the result is the float64 argmin (ties: the lowest index).
+    """
+    N = points.shape[0]
+    E = C.shape[0]
+    if E == 1:
+        for i in range(N):
+            best[i] = 0
+        return
+    M32, C32, R32, Rmin = _closest_setup(C, A, H)
+    xs = np.empty(BLOCK1, dtype=np.float32)
+    ys = np.empty(BLOCK1, dtype=np.float32)
+    zs = np.empty(BLOCK1, dtype=np.float32)
+    b1 = np.empty(BLOCK1, dtype=np.float32)
+    b2 = np.empty(BLOCK1, dtype=np.float32)
+    idx = np.empty(BLOCK1, dtype=np.int32)
+    for i0 in range(0, N, BLOCK1):
+        m = min(BLOCK1, N - i0)
+        _closest_block(points, i0, m, C, A, H, Rmin, M32, C32, R32, best, xs, ys, zs, b1, b2,
+                       idx)
+
+
+@njit(cache=True)
+def bone_chains(ell_bone, bone_parent):
+    """For each ellipsoid, its bone and the bone's ancestors below the root, (E, D) (-1 pads)."""
+    E = ell_bone.shape[0]
+    B = bone_parent.shape[0]
+    depth = np.zeros(B, dtype=np.int64)
+    for b in range(1, B):
+        depth[b] = depth[bone_parent[b]] + 1
+    D = max(1, depth.max())
+    out = np.full((E, D), -1, dtype=np.int64)
+    for e in range(E):
+        b = ell_bone[e]
+        k = 0
+        while b > 0:
+            out[e, k] = b
+            k += 1
+            b = bone_parent[b]
+    return out
+
+
+#: Points per block of pass 2 (its scratch stays in the L1/L2 cache).
+BLOCK = 256
+#: ``exp(-x)`` is taken as 0 past this: ``e^-39 < 2^-56``, below the rounding of a sum
+#: that holds the closest ellipsoid's term 1.
+EXP_CUTOFF = 39.0
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def exp_neg(x):
+    """``exp(-x)`` for ``x >= 0`` (0 past :data:`EXP_CUTOFF`), branch-free, to 1 ulp.
+
+    ``x = k ln2 + r`` with ``|r| <= ln2 / 2``, ``exp(-r)`` by its degree-13
+    Taylor polynomial (remainder < 5e-18), ``2^-k`` by six exact selects.
+    Vectorises (``math.exp`` does not here); ``exp_neg(0) == 1`` exactly.
+    """
+    xc = min(x, EXP_CUTOFF)
+    kf = math.floor(xc * 1.4426950408889634 + 0.5)
+    r = (kf * 6.93147180369123816490e-01 - xc) + kf * 1.90821492927058770002e-10
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    p = p * r + 1.0
+    t = kf
+    c = t >= 32.0
+    p = p * (2.3283064365386963e-10 if c else 1.0)
+    t = t - (32.0 if c else 0.0)
+    c = t >= 16.0
+    p = p * (1.52587890625e-05 if c else 1.0)
+    t = t - (16.0 if c else 0.0)
+    c = t >= 8.0
+    p = p * (0.00390625 if c else 1.0)
+    t = t - (8.0 if c else 0.0)
+    c = t >= 4.0
+    p = p * (0.0625 if c else 1.0)
+    t = t - (4.0 if c else 0.0)
+    c = t >= 2.0
+    p = p * (0.25 if c else 1.0)
+    t = t - (2.0 if c else 0.0)
+    c = t >= 1.0
+    p = p * (0.5 if c else 1.0)
+    return p if x <= EXP_CUTOFF else 0.0
+
+
+@njit(cache=True)
+def metaball_prepare(links, chains, bone_dofs, P):
+    """Per closest ellipsoid: its selection, the bones it moves and the Jacobian's layout.
+
+    Returns
+    -------
+    sel : (E, S) the selection (closest first, then its links; -1 pads)
+    nsel : (E,)
+    tb : (E, T) the bones the selection's ellipsoids hang from (below the root; -1 pads)
+    tb_slots : (E, T, S) for each of those bones, which selection slots hang from it
+        (1) or not (0)
+    zero_cols : (E, P) the parameters that move no selected ellipsoid (-1 pads)
+    """
+    E = links.shape[0]
+    L = links.shape[1]
+    S = L + 1
+    B = bone_dofs.shape[0]
+    D = chains.shape[1]
+    sel = np.full((E, S), -1, dtype=np.int64)
+    nsel = np.zeros(E, dtype=np.int64)
+    tb = np.full((E, B), -1, dtype=np.int64)
+    tb_slots = np.zeros((E, B, S), dtype=np.int64)
+    zero_cols = np.full((E, P), -1, dtype=np.int64)
+    for g in range(E):
+        sel[g, 0] = g
+        ns = 1
+        for k in range(L):
+            if links[g, k] < 0:
+                break
+            sel[g, ns] = links[g, k]
+            ns += 1
+        nsel[g] = ns
+        used = np.zeros(P, dtype=np.bool_)
+        for a in range(min(6, P)):
+            used[a] = True
+        nt = 0
+        slot_of = np.full(B, -1, dtype=np.int64)
+        for k in range(ns):
+            e = sel[g, k]
+            for j in range(D):
+                b = chains[e, j]
+                if b < 0:
+                    break
+                if slot_of[b] < 0:
+                    slot_of[b] = nt
+                    tb[g, nt] = b
+                    nt += 1
+                    for m in range(bone_dofs.shape[1]):
+                        if bone_dofs[b, m] >= 0:
+                            used[bone_dofs[b, m]] = True
+                tb_slots[g, slot_of[b], k] = 1
+        nz = 0
+        for a in range(P):
+            if not used[a]:
+                zero_cols[g, nz] = a
+                nz += 1
+    return sel, nsel, tb, tb_slots, zero_cols
+
+
+@njit(cache=True, fastmath=True)
+def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb, tb_slots,
+                    zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J,
+                    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB):
+    """Pass 2 for the points ``order[j0:j0 + m]``, all closest to ellipsoid ``g``.
+
+    ``mode`` 0: distance, 1: and its gradient, 2: and the Jacobian. The
+    scratch arrays hold one block (columns ``0..m``).
+    """
+    for t in range(m):
+        i = order[j0 + t]
+        xs[t] = points[i, 0]
+        ys[t] = points[i, 1]
+        zs[t] = points[i, 2]
+    ns = nsel[g]
+    for k in range(ns):
+        e = sel[g, k]
+        c0 = C[e, 0]
+        c1 = C[e, 1]
+        c2 = C[e, 2]
+        a00 = A[e, 0, 0]
+        a01 = A[e, 0, 1]
+        a02 = A[e, 0, 2]
+        a10 = A[e, 1, 0]
+        a11 = A[e, 1, 1]
+        a12 = A[e, 1, 2]
+        a20 = A[e, 2, 0]
+        a21 = A[e, 2, 1]
+        a22 = A[e, 2, 2]
+        ih0 = IH[e, 0]
+        ih1 = IH[e, 1]
+        ih2 = IH[e, 2]
+        jh0 = IH2[e, 0]
+        jh1 = IH2[e, 1]
+        jh2 = IH2[e, 2]
+        r = Rmin[e]
+        for t in range(m):
+            x = xs[t] - c0
+            y = ys[t] - c1
+            z = zs[t] - c2
+            px = a00 * x + a01 * y + a02 * z
+            py = a10 * x + a11 * y + a12 * z
+            pz = a20 * x + a21 * y + a22 * z
+            ux = px * ih0
+            uy = py * ih1
+            uz = pz * ih2
+            q = math.sqrt(ux * ux + uy * uy + uz * uz)
+            outside = q >= 1.0
+            # every quantity stays finite in both branches (no inf / nan)
+            iqo = 1.0 / max(q, 1.0)
+            no = math.sqrt(max(px * px + py * py + pz * pz, 1e-300))
+            fo = 1.0 - iqo
+            d = no * fo if outside else (q - 1.0) * r
+            DE[k, t] = d
+            if mode == 0:
+                continue
+            # local gradient: outside p f / n + n / q^3 (p / h^2), inside r / q (p / h^2)
+            sa = fo / no if outside else 0.0
+            sb = no * iqo * iqo * iqo if outside else r / max(q, 1e-12)
+            sb = sb if q >= 1e-12 else 0.0
+            lx = px * sa + sb * px * jh0
+            ly = py * sa + sb * py * jh1
+            lz = pz * sa + sb * pz * jh2
+            GX[k, t] = a00 * lx + a10 * ly + a20 * lz
+            GY[k, t] = a01 * lx + a11 * ly + a21 * lz
+            GZ[k, t] = a02 * lx + a12 * ly + a22 * lz
+    # the blend: d = dmin - s log sum exp(-(d_k - dmin) / s)
+    for t in range(m):
+        DM[t] = DE[0, t]
+        SS[t] = 1.0
+    for k in range(1, ns):
+        for t in range(m):
+            DM[t] = min(DM[t], DE[k, t])
+    inv_s = 1.0 / blend
+    for k in range(ns):
+        for t in range(m):
+            W[k, t] = exp_neg((DE[k, t] - DM[t]) * inv_s)
+    for t in range(m):
+        SS[t] = W[0, t]
+    for k in range(1, ns):
+        for t in range(m):
+            SS[t] += W[k, t]
+    for t in range(m):
+        s = SS[t]
+        d_out[order[j0 + t]] = DM[t] - blend * math.log(s) if s != 1.0 else DM[t]
+    if mode == 0:
+        return
+    for t in range(m):
+        SS[t] = 1.0 / SS[t]
+    for k in range(ns):
+        for t in range(m):
+            W[k, t] *= SS[t]
+    for t in range(m):
+        g0 = 0.0
+        g1 = 0.0
+        g2 = 0.0
+        for k in range(ns):
+            w = W[k, t]
+            g0 += w * GX[k, t]
+            g1 += w * GY[k, t]
+            g2 += w * GZ[k, t]
+        i = order[j0 + t]
+        g_out[i, 0] = g0
+        g_out[i, 1] = g1
+        g_out[i, 2] = g2
+        if mode == 2:
+            # translations, then the global rotation: -(w . (X x g) + v . g)
+            J[i, 0] = -g0
+            J[i, 1] = -g1
+            J[i, 2] = -g2
+            X0 = xs[t]
+            X1 = ys[t]
+            X2 = zs[t]
+            c0 = X1 * g2 - X2 * g1
+            c1 = X2 * g0 - X0 * g2
+            c2 = X0 * g1 - X1 * g0
+            for a in range(3, 6):
+                J[i, a] = -(tw[a, 0] * c0 + tw[a, 1] * c1 + tw[a, 2] * c2
+                            + tw[a, 3] * g0 + tw[a, 4] * g1 + tw[a, 5] * g2)
+            for z in range(zero_cols.shape[1]):
+                a = zero_cols[g, z]
+                if a < 0:
+                    break
+                J[i, a] = 0.0
+    if mode != 2:
+        return
+    # every bone the selection hangs from: G_b = sum of its slots' weighted gradients
+    for u in range(tb.shape[1]):
+        b = tb[g, u]
+        if b < 0:
+            break
+        for t in range(m):
+            GB[0, t] = 0.0
+            GB[1, t] = 0.0
+            GB[2, t] = 0.0
+        for k in range(ns):
+            if tb_slots[g, u, k] == 0:
+                continue
+            for t in range(m):
+                w = W[k, t]
+                GB[0, t] += w * GX[k, t]
+                GB[1, t] += w * GY[k, t]
+                GB[2, t] += w * GZ[k, t]
+        for jd in range(bone_dofs.shape[1]):
+            a = bone_dofs[b, jd]
+            if a < 0:
+                continue
+            w0 = tw[a, 0]
+            w1 = tw[a, 1]
+            w2 = tw[a, 2]
+            v0 = tw[a, 3]
+            v1 = tw[a, 4]
+            v2 = tw[a, 5]
+            for t in range(m):
+                G0 = GB[0, t]
+                G1 = GB[1, t]
+                G2 = GB[2, t]
+                X0 = xs[t]
+                X1 = ys[t]
+                X2 = zs[t]
+                J[order[j0 + t], a] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
+                                        + w2 * (X0 * G1 - X1 * G0)
+                                        + v0 * G0 + v1 * G1 + v2 * G2)
+
+
+@njit(cache=True)
+def group_points(best, E):
+    """Points sorted by closest ellipsoid: ``order`` (N,), group starts ``start`` (E + 1,)."""
+    N = best.shape[0]
+    start = np.zeros(E + 1, dtype=np.int64)
+    for i in range(N):
+        start[best[i] + 1] += 1
+    for e in range(E):
+        start[e + 1] += start[e]
+    fill = start[:E].copy()
+    order = np.empty(N, dtype=np.int64)
+    for i in range(N):
+        e = best[i]
+        order[fill[e]] = i
+        fill[e] += 1
+    return order, start
+
+
+@njit(cache=True)
+def _scaled_axes(H):
+    E = H.shape[0]
+    IH = np.empty((E, 3))
+    IH2 = np.empty((E, 3))
+    Rmin = np.empty(E)
+    for e in range(E):
+        Rmin[e] = min(H[e, 0], min(H[e, 1], H[e, 2]))
+        for j in range(3):
+            IH[e, j] = 1.0 / H[e, j]
+            IH2[e, j] = IH[e, j] * IH[e, j]
+    return IH, IH2, Rmin
+
+
+@njit(cache=True)
+def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out, g_out, J):
+    """The metaball distance (report 3.2), same values as :func:`metaball`, one core.
+
+    Parameters
+    ----------
+    points : (N, 3)
+    C, A, H : the world ellipsoids (centres, world->local rotations, half axes)
+    prep : the tuple of :func:`metaball_prepare`
+    bone_dofs, tw, blend : the model's bones' parameters, the twists, the blend scale
+    mode : int
+        0: distance; 1: and its gradient; 2: and the Jacobian.
+    best, d_out, g_out, J : outputs (N,), (N,), (N, 3), (N, P); ``g_out``
+        and ``J`` are only written when ``mode`` asks for them.
+    """
+    sel, nsel, tb, tb_slots, zero_cols = prep
+    E = C.shape[0]
+    closest_ellipsoid(points, C, A, H, best)
+    order, start = group_points(best, E)
+    IH, IH2, Rmin = _scaled_axes(H)
+    S = sel.shape[1]
+    xs = np.empty(BLOCK)
+    ys = np.empty(BLOCK)
+    zs = np.empty(BLOCK)
+    DE = np.empty((S, BLOCK))
+    GX = np.empty((S, BLOCK))
+    GY = np.empty((S, BLOCK))
+    GZ = np.empty((S, BLOCK))
+    W = np.empty((S, BLOCK))
+    DM = np.empty(BLOCK)
+    SS = np.empty(BLOCK)
+    GB = np.empty((3, BLOCK))
+    for g in range(E):
+        for j0 in range(start[g], start[g + 1], BLOCK):
+            m = min(BLOCK, start[g + 1] - j0)
+            _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
+                            tb_slots, zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J,
+                            xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB)
