@@ -25,8 +25,9 @@ STATS = ("energy", "iterations", "time_ms", "confidence")
 
 
 def camera(size=(160, 120), f=None, dist=(0.0, 0.0, 0.0, 0.0, 0.0), bayer="RGGB",
-           R=np.eye(3), T=(0.0, 0.0, 0.0), name="cam0") -> Camera:
+           R=None, T=(0.0, 0.0, 0.0), name="cam0") -> Camera:
     w, h = size
+    R = np.eye(3) if R is None else R
     f = 0.95 * w if f is None else f
     return Camera(K=[[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]], dist=list(dist),
                   R=R, T=list(T), image_size=size, bayer=bayer, name=name)
