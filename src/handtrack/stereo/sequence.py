@@ -1,93 +1,117 @@
-"""A sequence's images to clouds, frame by frame (report 2: the acquisition line).
+"""A sequence's images to one merged world cloud per frame (report 2.1).
 
-Each stereo pair of the sequence (``stereo_pairs`` of ``sequence.yaml``) is
-rectified once; each frame's raw images are reconstructed pair by pair
-(:func:`handtrack.stereo.pipeline.pair_to_cloud`) and the pairs' clouds are
-merged into one denser cloud (report 2.1, [11]).
+:class:`SequenceReconstructor` rectifies each stereo pair of a sequence once,
+then, frame by frame, reads the pairs' PNGs, computes each pair's cloud
+(:func:`handtrack.stereo.pipeline.pair_to_cloud`) and merges them
+(:func:`handtrack.stereo.triangulate.merge_clouds`).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import cv2
 import numpy as np
 
 from handtrack.errors import InputError
-from handtrack.stereo.pipeline import cached_rectify_pair, pair_to_cloud
+from handtrack.stereo.pipeline import ColourFilter, pair_to_cloud
+from handtrack.stereo.rectify import cached_rectify_pair
 from handtrack.stereo.triangulate import merge_clouds
 
+__all__ = ["SequenceReconstructor", "read_image"]
 
-def read_image(path: Path) -> np.ndarray | None:
-    """An 8-bit PNG as stored (one channel for a raw mosaic, RGB otherwise).
 
-    Returns None when the file is missing (a dropped frame).
+def read_image(path, bayer: str | None) -> np.ndarray | None:
+    """A sequence image: the raw mosaic (h, w) with ``bayer``, else RGB or grey.
+
+    Returns None when the file does not exist (a dropped frame).
 
     Raises
     ------
     InputError
-        When the file exists but cannot be decoded.
+        The file is not an image, or has colour channels for a Bayer camera.
     """
-    path = Path(path)
-    if not path.exists():
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except FileNotFoundError:
         return None
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc}", path) from None
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None:
-        raise InputError("not a readable image", path)
+        raise InputError("not a PNG image", path)
     if img.ndim == 3:
-        img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
-    if img.dtype != np.uint8:
-        raise InputError(f"expected an 8-bit image, got {img.dtype}", path)
+        if bayer is not None:
+            raise InputError(f"has {img.shape[2]} channels but the camera is Bayer {bayer} "
+                             "(one channel)", path)
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
     return img
 
 
 class SequenceReconstructor:
-    """Clouds from a sequence's images, reusing each pair's rectification.
+    """Clouds of a sequence's frames from its cameras' images.
 
     Parameters
     ----------
     seq : handtrack.io.sequence.Sequence
+        A sequence with cameras and stereo pairs.
     method : {'ncc', 'sgbm'}
         Disparity backend.
     depth_range_mm : (float, float)
-        Depths searched (mm).
-    colour_filter : callable, optional
+        Depths searched (mm from each pair's left camera).
+    colour_filter : ColourFilter, optional
         Keeps the points whose colours it accepts (a skin ellipse).
     merge_voxel_mm : float, optional
-        Voxel size of the pairs' merge (None: concatenate).
+        Merge the pairs' clouds to one point per voxel of this side (mm);
+        None: concatenate.
+    disparity_options : dict, optional
+        Extra keyword arguments of the disparity backend.
+
+    Notes
+    -----
+    A pair listed right-to-left (its second camera on the left) is swapped.
     """
 
-    def __init__(self, seq, method: str = "sgbm", depth_range_mm=(250.0, 1000.0),
-                 colour_filter=None, merge_voxel_mm: float | None = None):
+    def __init__(self, seq, method: str = "sgbm",
+                 depth_range_mm: tuple[float, float] = (250.0, 1000.0),
+                 colour_filter: ColourFilter | None = None,
+                 merge_voxel_mm: float | None = None, disparity_options: dict | None = None):
         self.seq = seq
         self.method = method
         self.depth_range_mm = depth_range_mm
         self.colour_filter = colour_filter
         self.merge_voxel_mm = merge_voxel_mm
+        self.disparity_options = disparity_options
         if not seq.cameras:
             raise InputError("the sequence has no cameras to reconstruct from",
                              seq.yaml_path, "cameras")
-        self.pairs = [(seq.cameras[a], seq.cameras[b]) for a, b in seq.stereo_pairs]
-        self.rect = [cached_rectify_pair(cl, cr) for cl, cr in self.pairs]
+        self.pairs = []
+        for a, b in seq.stereo_pairs:
+            ca, cb = seq.cameras[a], seq.cameras[b]
+            # the second camera's centre, seen from the first: on its left?
+            if (ca.R @ (cb.center - ca.center))[0] < 0:
+                ca, cb = cb, ca
+            self.pairs.append((ca, cb, cached_rectify_pair(ca, cb)))
+        if not self.pairs:
+            raise InputError("needs at least one stereo pair of cameras", seq.yaml_path,
+                             "stereo_pairs")
 
-    def frame(self, frame: int):
-        """The merged cloud of one frame.
+    def frame(self, frame: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The merged cloud of ``frame``: ``(points (N, 3) mm, colours (N, 3) uint8)``.
 
-        Returns
-        -------
-        points : ndarray, shape (N, 3) or None
-            None when a frame's image is missing (a dropped frame).
-        colours : ndarray of uint8, shape (N, 3) or None
+        ``(None, None)`` when no pair has both of its images for this frame
+        (a dropped frame); a pair missing an image is left out.
         """
         clouds = []
-        for (cl, cr), rp in zip(self.pairs, self.rect, strict=True):
-            left = read_image(self.seq.image_path(cl.name, frame))
-            right = read_image(self.seq.image_path(cr.name, frame))
-            if left is None or right is None:
+        for cl, cr, pair in self.pairs:
+            raw_l = read_image(self.seq.image_path(cl, frame), cl.bayer)
+            raw_r = read_image(self.seq.image_path(cr, frame), cr.bayer)
+            if raw_l is None or raw_r is None:
                 continue
-            clouds.append(pair_to_cloud(left, right, cl, cr, method=self.method,
-                                        depth_range_mm=self.depth_range_mm,
-                                        colour_filter=self.colour_filter, pair=rp))
+            clouds.append(pair_to_cloud(
+                raw_l, raw_r, cl, cr, method=self.method, depth_range_mm=self.depth_range_mm,
+                colour_filter=self.colour_filter, pair=pair,
+                disparity_options=self.disparity_options))
         if not clouds:
             return None, None
         return merge_clouds(clouds, voxel_mm=self.merge_voxel_mm)

@@ -1,0 +1,60 @@
+"""A sequence folder of Bayer PNGs -> one cloud per frame."""
+
+import cv2
+import numpy as np
+import pytest
+
+from handtrack.errors import InputError
+from handtrack.io.sequence import read_sequence, write_sequence
+from handtrack.stereo import scene
+from handtrack.stereo.sequence import SequenceReconstructor, read_image
+
+
+@pytest.fixture(scope="module")
+def bayer_sequence(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("seq")
+    left, right = scene.stereo_rig(size=(240, 180), focal_px=300.0, baseline_mm=60.0,
+                                   vergence_deg=3.0, bayer="BGGR")
+    rng = np.random.default_rng(0)
+    wall = scene.Plane(np.array([-300.0, -250.0, 520.0]), np.array([1.0, 0, 0]),
+                       np.array([0, 1.0, 0]), scene.noise_texture((500, 600), rng), 1.0)
+    (folder / "cam0").mkdir()
+    (folder / "cam1").mkdir()
+    for f in range(2):
+        for cam in (left, right):
+            if f == 1 and cam.name == "cam1":
+                continue  # a dropped frame
+            rgb, _ = scene.render(cam, [wall], supersample=2)
+            cv2.imwrite(str(folder / cam.name / f"{f:06d}.png"), scene.mosaic(rgb, "BGGR"))
+    write_sequence({"fps": 30, "frames": 2, "side": "right",
+                    "cameras": {"cam0": left, "cam1": right}}, folder)
+    return folder
+
+
+def test_frames_become_clouds(bayer_sequence):
+    seq = read_sequence(bayer_sequence)
+    rec = SequenceReconstructor(seq, method="ncc", depth_range_mm=(300, 900))
+    points, colours = rec.frame(0)
+    assert len(points) > 10000 and colours.dtype == np.uint8
+    assert np.median(np.abs(points[:, 2] - 520.0)) < 1.5
+    assert rec.frame(1) == (None, None)
+    # listing the pair right-to-left gives the same cloud
+    seq.stereo_pairs = [("cam1", "cam0")]
+    p2, _ = SequenceReconstructor(seq, method="ncc", depth_range_mm=(300, 900)).frame(0)
+    np.testing.assert_allclose(p2, points)
+
+
+def test_bad_images(tmp_path):
+    assert read_image(tmp_path / "missing.png", None) is None
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not an image")
+    with pytest.raises(InputError, match="not a PNG"):
+        read_image(bad, "RGGB")
+    colour = tmp_path / "colour.png"
+    cv2.imwrite(str(colour), np.zeros((4, 4, 3), np.uint8))
+    with pytest.raises(InputError, match="Bayer RGGB"):
+        read_image(colour, "RGGB")
+    img = np.zeros((4, 4, 3), np.uint8)
+    img[..., 2] = 200  # red, in OpenCV's BGR order
+    cv2.imwrite(str(colour), img)
+    assert read_image(colour, None)[0, 0].tolist() == [200, 0, 0]
