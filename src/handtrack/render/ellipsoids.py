@@ -474,14 +474,15 @@ def render_ortho(view: OrthoView, model=None, params=None, cloud=None, truth=Non
     img = np.empty((h, w, 3), np.uint8) if image is None else np.array(image, np.uint8)
     if image is None:
         img[:] = background
-    pts = None
+    dots = None
     if cloud is not None and len(cloud):
         uv, _ = view.project(cloud)
-        inside = np.all((uv >= 0) & (uv < [w - 1, h - 1]), axis=1)
-        p0 = uv[inside].astype(np.int32)
-        # 2 x 2 pixel dots
-        pts = np.concatenate([p0, p0 + [1, 0], p0 + [0, 1], p0 + [1, 1]])
-        img[pts[:, 1], pts[:, 0]] = point_color
+        inside = np.all((uv >= 0) & (uv < [w, h]), axis=1)
+        p0 = uv[inside].astype(np.int64)
+        dots = np.zeros((h, w), np.uint8)
+        dots.ravel()[p0[:, 1] * w + p0[:, 0]] = 1
+        dots = cv2.dilate(dots, np.ones((2, 2), np.uint8)).astype(bool)  # 2 x 2 pixel dots
+        img[dots] = point_color
     have_model = model is not None and params is not None and np.all(np.isfinite(params))
     if have_model:
         st = model.pose(params)
@@ -499,9 +500,9 @@ def render_ortho(view: OrthoView, model=None, params=None, cloud=None, truth=Non
             cv2.fillPoly(layer, [polys[e]], c, cv2.LINE_AA, _SHIFT)
             cv2.polylines(layer, [polys[e]], True, (90, 90, 90), 1, cv2.LINE_AA, _SHIFT)
         cv2.addWeighted(layer, 0.85, img, 0.15, 0.0, dst=img)
-        if pts is not None and len(pts):
-            over = img[pts[:, 1], pts[:, 0]].astype(np.int32)
-            img[pts[:, 1], pts[:, 0]] = ((over + np.array(point_color)) // 2).astype(np.uint8)
+        if dots is not None:
+            over = img[dots].astype(np.int32)
+            img[dots] = ((over + np.array(point_color)) // 2).astype(np.uint8)
         X = model.joints(st)
         draw_skeleton(img, view.project(X)[0], color=(40, 40, 200), thickness=1, radius=2)
     if truth is not None:
