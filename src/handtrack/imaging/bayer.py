@@ -227,65 +227,72 @@ def _grad_row(P, ry, rx, y, x_lo, x_hi, dh, dv):
         dv[x] = abs(P[y - 1, x] - P[y + 1, x]) + abs(c2 - P[y - 2, x] - P[y + 2, x])
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _green_row(P, ry, rx, gmode, y, lo, x_hi, DH, DV, g):
+    """Green of row y, columns lo .. x_hi - 1, into ``g`` (a row).
+
+    For ``anisotropic_hq`` DH and DV hold the gradient magnitudes of rows
+    y-1, y, y+1 in slots r % 3 (filled by the caller with :func:`_grad_row`).
+    """
+    half = np.float32(0.5)
+    quarter = np.float32(0.25)
+    xc = lo + ((y - ry + lo - rx) & 1)  # first red/blue site of the row
+    xg = lo + 1 - ((y - ry + lo - rx) & 1)  # first green site
+    for x in range(xg, x_hi, 2):
+        g[x] = P[y, x]
+    if gmode == 1:
+        # the report: isolevel line through the centre of the square of the
+        # 4 green neighbours (see the module doc for the reduction)
+        for x in range(xc, x_hi, 2):
+            le = P[y, x - 1]
+            ri = P[y, x + 1]
+            up = P[y - 1, x]
+            do = P[y + 1, x]
+            gx = abs(ri - le)
+            gy = abs(do - up)
+            sg = gx + gy
+            if sg > 0.0:
+                g[x] = (gy * (le + ri) + gx * (up + do)) / (sg + sg)
+            else:
+                g[x] = quarter * (le + ri + up + do)
+    elif gmode == 2:
+        hu = DH[(y - 1) % 3]
+        hc = DH[y % 3]
+        hd = DH[(y + 1) % 3]
+        vu = DV[(y - 1) % 3]
+        vc = DV[y % 3]
+        vd = DV[(y + 1) % 3]
+        eps = np.float32(_EPS)
+        two = np.float32(2.0)
+        for x in range(xc, x_hi, 2):
+            dh = hc[x] + quarter * (hu[x - 1] + hu[x + 1] + hd[x - 1] + hd[x + 1]) + eps
+            dv = vc[x] + quarter * (vu[x - 1] + vu[x + 1] + vd[x - 1] + vd[x + 1]) + eps
+            c2 = two * P[y, x]
+            gh = half * (P[y, x - 1] + P[y, x + 1]) + quarter * (c2 - P[y, x - 2] - P[y, x + 2])
+            gv = half * (P[y - 1, x] + P[y + 1, x]) + quarter * (c2 - P[y - 2, x] - P[y + 2, x])
+            wh = dv * dv
+            wv = dh * dh
+            g[x] = (wh * gh + wv * gv) / (wh + wv)
+    else:
+        for x in range(xc, x_hi, 2):
+            g[x] = quarter * (P[y, x - 1] + P[y, x + 1] + P[y - 1, x] + P[y + 1, x])
+
+
 @njit(cache=True, nogil=True)
 def _green_plane(P, ry, rx, gmode):
     """Green at every site of rows/columns 3 .. n-4 of the padded mosaic."""
     hp, wp = P.shape
     G = np.zeros((hp, wp), dtype=np.float32)
-    half = np.float32(0.5)
-    quarter = np.float32(0.25)
     lo = 3
-    y_hi = hp - 3
-    x_hi = wp - 3
+    DH = np.zeros((3, wp), dtype=np.float32)
+    DV = np.zeros((3, wp), dtype=np.float32)
     if gmode == 2:
-        # gradient magnitudes at the red/blue sites of rows y-1, y, y+1
-        # (ring buffer, row r in slot r % 3)
-        DH = np.zeros((3, wp), dtype=np.float32)
-        DV = np.zeros((3, wp), dtype=np.float32)
         for r in range(lo - 1, lo + 1):
-            _grad_row(P, ry, rx, r, lo - 1, x_hi + 1, DH[r % 3], DV[r % 3])
-    for y in range(lo, y_hi):
-        xc = lo + ((y - ry + lo - rx) & 1)  # first red/blue site of the row
-        xg = lo + 1 - ((y - ry + lo - rx) & 1)  # first green site
-        for x in range(xg, x_hi, 2):
-            G[y, x] = P[y, x]
-        if gmode == 1:
-            # the report: isolevel line through the centre of the square of
-            # the 4 green neighbours (see the module doc for the reduction)
-            for x in range(xc, x_hi, 2):
-                le = P[y, x - 1]
-                ri = P[y, x + 1]
-                up = P[y - 1, x]
-                do = P[y + 1, x]
-                gx = abs(ri - le)
-                gy = abs(do - up)
-                sg = gx + gy
-                if sg > 0.0:
-                    G[y, x] = (gy * (le + ri) + gx * (up + do)) / (sg + sg)
-                else:
-                    G[y, x] = quarter * (le + ri + up + do)
-        elif gmode == 2:
-            _grad_row(P, ry, rx, y + 1, lo - 1, x_hi + 1, DH[(y + 1) % 3], DV[(y + 1) % 3])
-            hu = DH[(y - 1) % 3]
-            hc = DH[y % 3]
-            hd = DH[(y + 1) % 3]
-            vu = DV[(y - 1) % 3]
-            vc = DV[y % 3]
-            vd = DV[(y + 1) % 3]
-            eps = np.float32(_EPS)
-            two = np.float32(2.0)
-            for x in range(xc, x_hi, 2):
-                dh = hc[x] + quarter * (hu[x - 1] + hu[x + 1] + hd[x - 1] + hd[x + 1]) + eps
-                dv = vc[x] + quarter * (vu[x - 1] + vu[x + 1] + vd[x - 1] + vd[x + 1]) + eps
-                c2 = two * P[y, x]
-                gh = half * (P[y, x - 1] + P[y, x + 1]) + quarter * (c2 - P[y, x - 2] - P[y, x + 2])
-                gv = half * (P[y - 1, x] + P[y + 1, x]) + quarter * (c2 - P[y - 2, x] - P[y + 2, x])
-                wh = dv * dv
-                wv = dh * dh
-                G[y, x] = (wh * gh + wv * gv) / (wh + wv)
-        else:
-            for x in range(xc, x_hi, 2):
-                G[y, x] = quarter * (P[y, x - 1] + P[y, x + 1] + P[y - 1, x] + P[y + 1, x])
+            _grad_row(P, ry, rx, r, lo - 1, wp - 2, DH[r % 3], DV[r % 3])
+    for y in range(lo, hp - 3):
+        if gmode == 2:
+            _grad_row(P, ry, rx, y + 1, lo - 1, wp - 2, DH[(y + 1) % 3], DV[(y + 1) % 3])
+        _green_row(P, ry, rx, gmode, y, lo, wp - 3, DH, DV, G[y])
     return G
 
 
@@ -482,43 +489,60 @@ def _u8(x):
     return np.uint8(min(max(x + np.float32(0.5), np.float32(0.0)), np.float32(255.0)))
 
 
-@njit(cache=True, nogil=True, fastmath=True)
-def _colour_kernel(P, G, ry, rx, cd, out):
-    """Red and blue from the green plane: bilinear interpolation of R - G and
-    B - G (``cd``) or of R and B, written with G into ``out``."""
-    hp, wp = P.shape
-    h = hp - 2 * _PAD
-    w = wp - 2 * _PAD
+@njit(cache=True, nogil=True, inline="always")
+def _colour_row(P, gu, gc, gd, y, ry, rx, cd, o):
+    """Output row y (padded frame) from the green of rows y-1, y, y+1: red and
+    blue by bilinear interpolation of R - G and B - G (``cd``) or of R and B."""
+    w = o.shape[0]
     half = np.float32(0.5)
     quarter = np.float32(0.25)
     cdf = np.float32(1.0) if cd else np.float32(0.0)
-    for y in range(_PAD, _PAD + h):
-        cr = 0 if ((y - ry) & 1) == 0 else 2  # colour measured at this row's red/blue sites
-        ch = 2 - cr  # the other one
-        xc = _PAD + ((y - ry + _PAD - rx) & 1)
-        xg = _PAD + 1 - ((y - ry + _PAD - rx) & 1)
-        o = out[y - _PAD]
-        for x in range(xg, _PAD + w, 2):
-            g = G[y, x]
-            base = cdf * g
-            kh = (P[y, x - 1] + P[y, x + 1]) - cdf * (G[y, x - 1] + G[y, x + 1])
-            kv = (P[y - 1, x] + P[y + 1, x]) - cdf * (G[y - 1, x] + G[y + 1, x])
-            o[x - _PAD, cr] = _u8(base + half * kh)
-            o[x - _PAD, 1] = _u8(g)
-            o[x - _PAD, ch] = _u8(base + half * kv)
-        for x in range(xc, _PAD + w, 2):
-            g = G[y, x]
-            kd = ((P[y - 1, x - 1] + P[y - 1, x + 1]) + (P[y + 1, x - 1] + P[y + 1, x + 1])
-                  - cdf * ((G[y - 1, x - 1] + G[y - 1, x + 1])
-                           + (G[y + 1, x - 1] + G[y + 1, x + 1])))
-            o[x - _PAD, cr] = _u8(P[y, x])
-            o[x - _PAD, 1] = _u8(g)
-            o[x - _PAD, ch] = _u8(cdf * g + quarter * kd)
+    cr = 0 if ((y - ry) & 1) == 0 else 2  # colour measured at this row's red/blue sites
+    ch = 2 - cr  # the other one
+    xc = _PAD + ((y - ry + _PAD - rx) & 1)
+    xg = _PAD + 1 - ((y - ry + _PAD - rx) & 1)
+    pu = P[y - 1]
+    pc = P[y]
+    pd = P[y + 1]
+    for x in range(xg, _PAD + w, 2):
+        g = gc[x]
+        base = cdf * g
+        kh = (pc[x - 1] + pc[x + 1]) - cdf * (gc[x - 1] + gc[x + 1])
+        kv = (pu[x] + pd[x]) - cdf * (gu[x] + gd[x])
+        o[x - _PAD, cr] = _u8(base + half * kh)
+        o[x - _PAD, 1] = _u8(g)
+        o[x - _PAD, ch] = _u8(base + half * kv)
+    for x in range(xc, _PAD + w, 2):
+        g = gc[x]
+        kd = ((pu[x - 1] + pu[x + 1]) + (pd[x - 1] + pd[x + 1])
+              - cdf * ((gu[x - 1] + gu[x + 1]) + (gd[x - 1] + gd[x + 1])))
+        o[x - _PAD, cr] = _u8(pc[x])
+        o[x - _PAD, 1] = _u8(g)
+        o[x - _PAD, ch] = _u8(cdf * g + quarter * kd)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _demosaic_kernel(P, ry, rx, gmode, cd, out):
-    _colour_kernel(P, _green_plane(P, ry, rx, gmode), ry, rx, cd, out)
+    """Green rows, gradient rows and output rows in one pass over the mosaic,
+    with ring buffers of three rows (no full-size intermediate)."""
+    hp, wp = P.shape
+    h = hp - 2 * _PAD
+    lo = 3
+    G = np.zeros((3, wp), dtype=np.float32)
+    DH = np.zeros((3, wp), dtype=np.float32)
+    DV = np.zeros((3, wp), dtype=np.float32)
+    # green rows _PAD - 1 .. _PAD + h, gradients one row further
+    if gmode == 2:
+        for r in range(_PAD - 2, _PAD):
+            _grad_row(P, ry, rx, r, lo - 1, wp - 2, DH[r % 3], DV[r % 3])
+    for y in range(_PAD - 1, _PAD + h + 1):
+        if gmode == 2:
+            _grad_row(P, ry, rx, y + 1, lo - 1, wp - 2, DH[(y + 1) % 3], DV[(y + 1) % 3])
+        _green_row(P, ry, rx, gmode, y, lo, wp - 3, DH, DV, G[y % 3])
+        r = y - 1  # every green row it needs is done
+        if r >= _PAD:
+            _colour_row(P, G[(r - 1) % 3], G[r % 3], G[(r + 1) % 3], r, ry, rx, cd,
+                        out[r - _PAD])
 
 
 # --------------------------------------------------------------------------
