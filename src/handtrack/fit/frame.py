@@ -16,7 +16,7 @@ vector is re-wrapped into ``|r| <= pi``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -166,40 +166,6 @@ class FrameResult:
     n_model_points: int = 0
 
 
-@dataclass
-class IdentityVariant:
-    """A variant whose free parameters are all the model's (``A = I``, ``b = 0``).
-
-    Same interface as ``handtrack.model.variants.ModelVariant``; the project's
-    variants add couplings and a reduced set.
-    """
-
-    model: object
-    A: np.ndarray = field(init=False)
-    b: np.ndarray = field(init=False)
-
-    def __post_init__(self):
-        P = self.model.n_params
-        self.A = np.eye(P)
-        self.b = np.zeros(P)
-
-    @property
-    def n_free(self) -> int:
-        return self.model.n_params
-
-    def to_full(self, free) -> np.ndarray:
-        return np.asarray(free, dtype=np.float64).copy()
-
-    def from_full(self, full) -> np.ndarray:
-        return np.asarray(full, dtype=np.float64).copy()
-
-    def project(self, free) -> np.ndarray:
-        return np.clip(free, self.model.lower, self.model.upper)
-
-    def jacobian_full_to_free(self, J) -> np.ndarray:
-        return J
-
-
 def wrap_rotvec(r) -> np.ndarray:
     """The same rotation with ``|r| <= pi``: ``r (1 - 2 pi / |r|)`` when ``|r| > pi``."""
     r = np.asarray(r, dtype=np.float64)
@@ -217,8 +183,9 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
 
     Marching cubes (``skimage.measure.marching_cubes``) of the model's
     distance on a grid of ``spacing_mm`` around the model at ``params``, a
-    random subset of at most ``n_max`` vertices, each fixed to the bone of its
-    closest ellipsoid (``model.attach``). Build once per sequence and reuse.
+    random subset of at most ``n_max`` vertices, moved onto the surface by two
+    Newton steps, each fixed to the bone of its closest ellipsoid
+    (``model.attach``). Build once per sequence and reuse.
 
     Parameters
     ----------
@@ -255,8 +222,14 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
     if n_max is not None and X.shape[0] > n_max:
         rng = np.random.default_rng(seed)
         X = X[np.sort(rng.choice(X.shape[0], size=n_max, replace=False))]
-    local, bones = model.attach(X, st)
+    # marching cubes' linear interpolation leaves vertices ~0.2 mm inside a convex
+    # surface: Newton steps along the gradient put them on it
+    for _ in range(2):
+        d, grad, _ = model.distance_and_jacobian(X, st)
+        g2 = np.maximum(np.einsum("ij,ij->i", grad, grad), 1e-12)
+        X = X - (d / g2)[:, None] * grad
     _, grad, _ = model.distance_and_jacobian(X, st)
+    local, bones = model.attach(X, st)
     nw = grad / np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-12)
     normals = np.einsum("mji,mj->mi", st.Rb[bones], nw)  # Rb^T n
     return SurfaceSamples(local, bones.astype(np.int64), normals)
@@ -331,6 +304,8 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             x = variant.project(variant.from_full(full))
         return x
 
+    A = np.asarray(variant.A)
+    identity = A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(A.shape[0]))
     cache = {}
 
     def fun(x):
@@ -339,7 +314,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         if key in cache:
             return cache[key]
         r, J = obj.residuals(model, variant.to_full(x))
-        out = (r, variant.jacobian_full_to_free(J))
+        out = (r, J if identity else variant.jacobian_full_to_free(J))
         best = cache.get("best")
         c = float(out[0] @ out[0])
         cache.clear()
@@ -355,7 +330,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
     n_iter = n_eval = 0
     if s.rigid_iter > 0:
         # stage 1: the global pose alone (free parameters whose columns move tx..rz)
-        rigid = np.flatnonzero(np.any(np.asarray(variant.A)[:6] != 0.0, axis=0))
+        rigid = np.flatnonzero(np.any(A[:6] != 0.0, axis=0))
         if 0 < rigid.size < x0.size:
             base = x0.copy()
 
