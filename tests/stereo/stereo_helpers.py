@@ -5,7 +5,7 @@ import numpy as np
 
 def project(cam, X):
     """Pixel (u, v) of world points X (N, 3) in ``cam``: distortion, then K with skew."""
-    Xc = X @ cam.R.T + cam.T
+    Xc = np.einsum("nj,kj->nk", X, cam.R) + cam.T  # einsum: no BLAS threads
     x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
     k1, k2, p1, p2, k3 = cam.dist
     r2 = x * x + y * y

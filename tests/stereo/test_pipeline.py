@@ -128,7 +128,7 @@ def test_rectify_raw_matches_rectify_images(bayer_frame):
     rgb_l, grey_l, grey_r = rectify_raw(pair, raw_l, raw_r)
     ref_l, ref_r = rectify_images(pair, to_colour(raw_l, "GRBG"), to_colour(raw_r, "GRBG"))
     assert np.abs(rgb_l.astype(int) - ref_l).max() <= 1
-    grey_ref = ref_r.astype(float) @ [0.299, 0.587, 0.114]
+    grey_ref = np.einsum("...j,j->...", ref_r.astype(float), [0.299, 0.587, 0.114])
     assert np.abs(grey_r - grey_ref).mean() < 1.0
 
 

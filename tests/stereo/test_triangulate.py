@@ -34,16 +34,17 @@ def test_true_disparity_gives_points_on_the_plane_that_project_back():
     # true disparity of every rectified pixel: intersect its ray with the plane
     w, h = pair.size
     xs, ys = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-    rays = np.stack([xs, ys, np.ones_like(xs)], axis=-1) @ np.linalg.inv(pair.K).T  # z = 1
+    rays = np.einsum("...j,kj->...k", np.stack([xs, ys, np.ones_like(xs)], axis=-1),
+                     np.linalg.inv(pair.K))  # z = 1
     Rw, tw = pair.world_from_rectified()
-    dirs = rays @ Rw.T
-    t = ((c - tw) @ n) / (dirs @ n)  # t = depth in the rectified frame
+    dirs = np.einsum("...j,kj->...k", rays, Rw)
+    t = ((c - tw) @ n) / np.einsum("...j,j->...", dirs, n)  # t = depth in the rectified frame
     disp = (pair.focal_px * pair.baseline_mm / t).astype(np.float32)
     colour = np.zeros((h, w, 3), np.uint8)
     colour[..., 0] = 7
     points, colours = disparity_to_cloud(disp, pair, colour)
     assert points.shape == (w * h, 3)
-    assert np.max(np.abs((points - c) @ n)) < 1e-3
+    assert np.max(np.abs(np.einsum("nj,j->n", points - c, n))) < 1e-3
     assert np.all(colours == [7, 0, 0])
     # and each point projects into the raw left camera where its pixel came from
     raw = project(left, points)
@@ -66,7 +67,7 @@ def test_mask_nan_and_grey_colours():
     np.testing.assert_array_equal(colours, np.repeat(grey[ys, xs][:, None], 3, axis=1))
     # all at depth f B / 50 in the rectified left frame
     Rw, tw = pair.world_from_rectified()
-    z = ((points - tw) @ Rw)[:, 2]
+    z = np.einsum("nj,jk->nk", points - tw, Rw)[:, 2]
     np.testing.assert_allclose(z, pair.focal_px * pair.baseline_mm / 50.0, rtol=1e-9)
 
 
@@ -85,7 +86,7 @@ def test_rendered_plane_is_recovered_within_a_millimetre(method):
     disp = compute_disparity(grey_l, grey_r, d_lo, d_hi - d_lo, method=method)
     points, _ = disparity_to_cloud(disp, pair, rect_l)
     assert len(points) > 0.5 * np.isfinite(disp).size
-    err = np.abs((points - c) @ n)
+    err = np.abs(np.einsum("nj,j->n", points - c, n))
     # 1 px of disparity is about 7.4 mm here: the sub-pixel estimate matters
     assert np.median(err) < (1.0 if method == "ncc" else 1.5)
     assert np.percentile(err, 95) < 5.0

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from handtrack.errors import InputError
 from handtrack.io.atomic import atomic_write_text
@@ -166,12 +167,41 @@ def skin_mask(colours, ellipse: SkinEllipse, scale: float | None = None) -> np.n
     -------
     ndarray of bool, shape (N,) (or (...))
     """
-    r, g, total = chromaticity(colours)
+    c = np.asarray(colours)
+    if c.shape[-1] != 3:
+        raise ValueError(f"colours must have 3 channels (RGB), got shape {c.shape}")
+    flat = np.ascontiguousarray(c.reshape(-1, 3))
+    if flat.dtype.kind not in "uif":
+        flat = flat.astype(np.float64)
     k = ellipse.scale if scale is None else float(scale)
-    keep = (ellipse.mahalanobis(r, g) <= k) & (total > 0)
-    if ellipse.min_chroma > 0:
-        keep &= np.hypot(r - 1.0 / 3.0, g - 1.0 / 3.0) >= ellipse.min_chroma
-    return keep
+    ca, sa = math.cos(ellipse.angle), math.sin(ellipse.angle)
+    out = _skin_kernel(flat, ellipse.centre[0], ellipse.centre[1], ca, sa,
+                       1.0 / ellipse.axes[0], 1.0 / ellipse.axes[1], k * k,
+                       ellipse.min_chroma ** 2)
+    return out.reshape(c.shape[:-1])
+
+
+@njit(cache=True, fastmath=True)
+def _skin_kernel(c, r0, g0, ca, sa, ia, ib, k2, minc2):
+    n = c.shape[0]
+    out = np.zeros(n, np.bool_)
+    third = 1.0 / 3.0
+    for i in range(n):
+        R = np.float64(c[i, 0])
+        G = np.float64(c[i, 1])
+        t = R + G + np.float64(c[i, 2])
+        if t > 0:
+            r = R / t
+            g = G / t
+            dr = r - r0
+            dg = g - g0
+            u = (ca * dr + sa * dg) * ia
+            v = (-sa * dr + ca * dg) * ib
+            if u * u + v * v <= k2:
+                wr = r - third
+                wg = g - third
+                out[i] = wr * wr + wg * wg >= minc2
+    return out
 
 
 def learn_skin(images, masks, scale: float = 3.0, min_sum: float = 30.0,

@@ -187,8 +187,8 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
         m = cv2.remap(m.astype(np.uint8), pair.fixed_left[0], pair.fixed_left[1],
                       cv2.INTER_NEAREST) > 0
         keep &= m
-    if colour_filter is not None:
-        ys, xs = np.nonzero(keep)
-        ok = np.asarray(colour_filter(left_rgb[ys, xs]), dtype=bool)
-        keep[ys[~ok], xs[~ok]] = False
+    if colour_filter is not None:  # every pixel at once: cheaper than gathering the kept ones
+        h_r, w_r = keep.shape
+        ok = np.asarray(colour_filter(left_rgb.reshape(-1, 3)), dtype=bool)
+        keep &= ok.reshape(h_r, w_r)
     return disparity_to_cloud(disp, pair, left_rgb, mask=keep)

@@ -100,7 +100,18 @@ def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     und = cv2.undistortPoints(nd, np.eye(3), cam.dist, None, None, None, crit).reshape(h, w, 2)
     d = np.concatenate([und, np.ones((h, w, 1))], axis=2)
     d /= np.linalg.norm(d, axis=2, keepdims=True)
-    return cam.center, d @ cam.R  # R^T d for each row vector
+    return cam.center, _rows_times(d, cam.R.T)  # R^T d for each pixel
+
+
+# Large (N, 3) @ (3, 3) products go through einsum: OpenBLAS's threads make them
+# orders of magnitude slower on a loaded machine.
+def _rows_times(a: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``M @ a[..., :]`` for every row vector of ``a``."""
+    return np.einsum("...j,kj->...k", a, M)
+
+
+def _dot(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("...j,j->...", a, np.asarray(v, dtype=float))
 
 
 def _sample(tex: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -147,19 +158,19 @@ def render(cam: Camera, objects, background: int = 0,
     for obj in objects:
         if isinstance(obj, Plane):
             n = obj.normal
-            denom = dirs @ n
+            denom = _dot(dirs, n)
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = ((np.asarray(obj.origin) - origin) @ n) / denom
             hit = np.isfinite(t) & (t > 0) & (t < best)
             p = origin + t[..., None] * dirs - obj.origin
             uu = np.asarray(obj.u_axis, float)
             vv = np.asarray(obj.v_axis, float)
-            s_ = p @ (uu / np.linalg.norm(uu)) / obj.mm_per_px
-            t_ = p @ (vv / np.linalg.norm(vv)) / obj.mm_per_px
+            s_ = _dot(p, uu / np.linalg.norm(uu)) / obj.mm_per_px
+            t_ = _dot(p, vv / np.linalg.norm(vv)) / obj.mm_per_px
             col = _sample(obj.texture, np.where(hit, s_, 0), np.where(hit, t_, 0))
         elif isinstance(obj, Sphere):
             oc = origin - np.asarray(obj.centre, float)
-            b = dirs @ oc
+            b = _dot(dirs, oc)
             c = oc @ oc - obj.radius ** 2
             disc = b * b - c
             with np.errstate(invalid="ignore"):

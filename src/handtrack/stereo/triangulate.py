@@ -11,6 +11,7 @@ report does when more than two cameras see the hand [11].
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from handtrack.stereo.rectify import RectifiedPair
 
@@ -46,32 +47,57 @@ def disparity_to_cloud(disp: np.ndarray, pair: RectifiedPair, left_colour_image=
     if (W, H) != tuple(pair.size):
         raise ValueError(f"disparity is {W}x{H}, the rectified pair is "
                          f"{pair.size[0]}x{pair.size[1]}")
-    with np.errstate(invalid="ignore"):
-        keep = np.isfinite(disp) & (disp > 0)
-    if mask is not None:
-        keep &= np.asarray(mask, dtype=bool)
-    ys, xs = np.nonzero(keep)
-    d = disp[ys, xs].astype(np.float64)
-    Q = pair.Q
-    X = Q[0, 0] * xs + Q[0, 3]
-    Y = Q[1, 1] * ys + Q[1, 3]
-    Z = np.full_like(d, Q[2, 3])
-    Wh = Q[3, 2] * d + Q[3, 3]
-    rect = np.stack([X / Wh, Y / Wh, Z / Wh], axis=1)
-    Rw, tw = pair.world_from_rectified()
-    points = rect @ Rw.T + tw
+    use_mask = mask is not None
+    m = np.ascontiguousarray(mask, dtype=bool) if use_mask else np.zeros((1, 1), bool)
+    if use_mask and m.shape != (H, W):
+        raise ValueError(f"mask is {m.shape[1]}x{m.shape[0]}, the disparity {W}x{H}")
     if left_colour_image is None:
-        colours = np.zeros((len(points), 3), np.uint8)
+        col = np.zeros((1, 1, 3), np.uint8)
     else:
-        img = np.asarray(left_colour_image)
-        if img.shape[:2] != (H, W):
-            raise ValueError(f"colour image is {img.shape[1]}x{img.shape[0]}, "
+        col = np.asarray(left_colour_image)
+        if col.shape[:2] != (H, W):
+            raise ValueError(f"colour image is {col.shape[1]}x{col.shape[0]}, "
                              f"the disparity {W}x{H}")
-        c = img[ys, xs]
-        if c.ndim == 1:
-            c = np.repeat(c[:, None], 3, axis=1)
-        colours = np.ascontiguousarray(c[:, :3]).astype(np.uint8, copy=False)
-    return points, colours
+        if col.ndim == 2:
+            col = col[:, :, None]
+        col = np.ascontiguousarray(col[:, :, :3]).astype(np.uint8, copy=False)
+    Rw, tw = pair.world_from_rectified()
+    Q = np.asarray(pair.Q, dtype=np.float64)
+    return _triangulate(np.ascontiguousarray(disp, dtype=np.float32), m, use_mask, col,
+                        left_colour_image is not None, Q, np.ascontiguousarray(Rw),
+                        np.ascontiguousarray(tw, dtype=np.float64))
+
+
+@njit(cache=True)
+def _triangulate(disp, mask, use_mask, col, use_col, Q, Rw, tw):
+    """Kept pixels -> world points and colours (row-major order); no BLAS call."""
+    H, W = disp.shape
+    n = 0
+    for y in range(H):
+        for x in range(W):
+            d = disp[y, x]
+            if d > 0 and np.isfinite(d) and (not use_mask or mask[y, x]):
+                n += 1
+    pts = np.empty((n, 3), np.float64)
+    cols = np.zeros((n, 3), np.uint8)
+    grey = col.shape[2] == 1
+    k = 0
+    for y in range(H):
+        yr = Q[1, 1] * y + Q[1, 3]
+        for x in range(W):
+            d = disp[y, x]
+            if d > 0 and np.isfinite(d) and (not use_mask or mask[y, x]):
+                iw = 1.0 / (Q[3, 2] * d + Q[3, 3])
+                a = (Q[0, 0] * x + Q[0, 3]) * iw
+                b = yr * iw
+                c = Q[2, 3] * iw
+                for j in range(3):
+                    pts[k, j] = Rw[j, 0] * a + Rw[j, 1] * b + Rw[j, 2] * c + tw[j]
+                if use_col:
+                    for j in range(3):
+                        cols[k, j] = col[y, x, 0] if grey else col[y, x, j]
+                k += 1
+    return pts, cols
 
 
 def merge_clouds(clouds, voxel_mm: float | None = None) -> tuple[np.ndarray, np.ndarray]:
