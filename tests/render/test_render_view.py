@@ -1,5 +1,6 @@
 """handtrack view: the offline page, the overlay video, frames, the tracking plot."""
 
+import base64
 import json
 import re
 
@@ -23,6 +24,47 @@ def run(tmp_path_factory):
                                   "--png"])
     assert r.exit_code == 0, r.output
     return d
+
+
+def _page_frames(html: str) -> list:
+    """The plotly frames of a page, parsed from its ``Plotly.addFrames(id, [...])`` call."""
+    i = html.index("Plotly.addFrames(")
+    i = html.index("[", i)
+    frames, _ = json.JSONDecoder().raw_decode(html, i)
+    return frames
+
+
+def _array(v) -> np.ndarray:
+    """A trace attribute: a plain list, or plotly's base64 typed array."""
+    if isinstance(v, dict):
+        return np.frombuffer(base64.b64decode(v["bdata"]), dtype=np.dtype(v["dtype"]))
+    return np.array([np.nan if x is None else x for x in v], float)
+
+
+def test_page_frames_hold_the_data(run):
+    from handtrack.render.ellipsoids import ellipsoid_mesh
+    from handtrack.render.results import load_cloud
+    from handtrack.render.view import subsample
+
+    frames = _page_frames((run["out"] / "view.html").read_text())
+    assert [f["name"] for f in frames] == ["000000", "000001", "000002"]
+    model = run["model"]
+    for k, fr in enumerate(frames):
+        cloud, mesh, skel, truth = fr["data"]
+        want = subsample(load_cloud(run["seq"] / "clouds" / f"{k:06d}.ply"), 2000, seed=k)
+        got = np.stack([_array(cloud[c]) for c in "xyz"], axis=1)
+        np.testing.assert_allclose(got, want, atol=0.01)
+        tr = np.stack([_array(truth[c]) for c in "xyz"], axis=1)
+        np.testing.assert_allclose(tr, run["truth"][k], atol=0.01)
+        v = np.stack([_array(mesh[c]) for c in "xyz"], axis=1)
+        if k == 1:  # not fitted: no model
+            assert len(v) == 0 and len(_array(skel["x"])) == 0
+            continue
+        mv, mf, _, _ = ellipsoid_mesh(model, run["params"][k])
+        np.testing.assert_allclose(v, mv, atol=0.01)
+        np.testing.assert_array_equal(_array(mesh["i"]), mf[:, 0])
+        sx = _array(skel["x"])
+        np.testing.assert_allclose(sx[0], run["joints"][k][0, 0], atol=0.01)  # the wrist
 
 
 def test_page_is_offline_and_holds_every_frame(run):

@@ -247,9 +247,6 @@ def read_result(out) -> TrackResult:
         print(f"handtrack: warning: {hp} not found, using the default {side} hand",
               file=sys.stderr)
         hand = default_hand(side)
-    from handtrack.model.hand_model import HandModel
-
-    model = HandModel.full(hand)
     F = len(poses.frames)
     jp = out / "joints.csv"
     conf = None
@@ -266,6 +263,9 @@ def read_result(out) -> TrackResult:
                 if c is not None:
                     conf[i] = c[k]
     else:
+        from handtrack.model.hand_model import HandModel
+
+        model = HandModel.full(hand)
         joints = np.full((F, 21, 3), np.nan)
         for i in np.nonzero(poses.fitted)[0]:
             joints[i] = model.joints(poses.params[i])
