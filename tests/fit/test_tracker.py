@@ -148,3 +148,22 @@ def test_empty_cloud_gives_an_unfitted_frame(hand):
     out = Tracker(hand).step(np.zeros((0, 3)))
     assert not out.fitted
     assert np.isnan(out.joints).all()
+
+
+def test_size_calibration_sizes_a_larger_hand_while_tracking():
+    big = default_hand().scaled(1.1)
+    truth_model = HandModel.full(big)
+    surf = SkinnedSurface(truth_model, spacing_mm=2.0)
+    poses = smooth_motion(truth_model, 10, seed=4)
+    errors = {}
+    for calibrate in (False, True):
+        tracker = Tracker(default_hand(), TrackerSettings(calibrate_size=calibrate))
+        errs = []
+        for f, a in enumerate(poses):
+            out = tracker.step(surf.cloud(a, n=6000, seed=f))
+            errs.append(np.linalg.norm(out.joints - truth_model.joints(a), axis=1).mean())
+        errors[calibrate] = np.mean(errs[6:])
+        if calibrate:
+            assert tracker.size_estimate is not None
+            assert abs(tracker.size_estimate.scale - 1.1) < 0.02
+    assert errors[True] < 1.5 < errors[False], errors

@@ -194,5 +194,8 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
             (str(seq.hand_path) if seq.hand_path else "default"),
             "settings": settings.as_dict(),
         }
-        write_results(out, outputs, hand, summary)
+        if tracker.size_estimate is not None:
+            summary["hand_scale"] = tracker.size_estimate.scale
+            summary["finger_scales"] = tracker.size_estimate.finger_scales
+        write_results(out, outputs, tracker.hand, summary)
     return summary

@@ -73,6 +73,14 @@ class TrackerSettings:
         LM iterations of each stage of the initialisation.
     init_points : int
         Cloud points used by the initialisation.
+    calibrate_size : bool
+        Estimate the hand's size automatically
+        (:func:`handtrack.fit.size.estimate_hand_size`) from the first
+        ``calibrate_frames`` confident frames, then track with the sized hand.
+    calibrate_frames : int
+        Frames used by the size calibration.
+    calibrate_fingers : bool
+        Also estimate each finger's length.
     seed : int
         Seed of the subsets.
     """
@@ -89,6 +97,9 @@ class TrackerSettings:
     inlier_mm: float = 5.0
     init_iter: int = 25
     init_points: int = 3000
+    calibrate_size: bool = False
+    calibrate_frames: int = 4
+    calibrate_fingers: bool = False
     seed: int = 0
 
     def as_dict(self) -> dict:
@@ -119,7 +130,8 @@ class FrameOutput:
     n_points : int
         Cloud points fitted (after filtering and subsampling).
     status : str
-        'init', 'tracked', 'escaped', 'lost' or 'empty'.
+        'init', 'tracked', 'escaped', 'sized' (the hand's size was just
+        calibrated), 'lost' or 'empty'.
     """
 
     params: np.ndarray
@@ -206,10 +218,9 @@ class Tracker:
         self.settings = settings or TrackerSettings()
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
         self.skin = skin
-        self.full_model = HandModel.full(hand)
-        self.variant = make_variant(self.settings.model, hand,
-                                    model=self.full_model if self.settings.model in
-                                    ("26", "21", "18") else None)
+        self._build(hand)
+        self.size_estimate = None     # the SizeEstimate once calibrated
+        self._calib = []              # (points, pose) of confident frames for it
         fs = replace(self.settings.fit, viewpoint=tuple(self.viewpoint))
         self.fit_settings = fs
         self._rng = np.random.default_rng(self.settings.seed)
@@ -217,9 +228,39 @@ class Tracker:
         self._prev = None             # last two model poses of the fitted variant
         self._prev2 = None
         self._lost = True
+
+    def _build(self, hand):
+        """The models of ``hand``."""
+        self.hand = hand
+        self.full_model = HandModel.full(hand)
+        self.variant = make_variant(self.settings.model, hand,
+                                    model=self.full_model if self.settings.model in
+                                    ("26", "21", "18") else None)
         rest = hand.rest_joints
         self.hand_length = float(np.linalg.norm(rest[JOINT_INDEX["middle_tip"]]
                                                 - rest[JOINT_INDEX["wrist"]]))
+
+    def _maybe_calibrate(self, points, params, conf):
+        """Collect confident frames; once there are enough, size the hand."""
+        s = self.settings
+        if not s.calibrate_size or self.size_estimate is not None or conf < 0.8:
+            return params
+        self._calib.append((self._subset(points, 3000), params))
+        if len(self._calib) < s.calibrate_frames:
+            return params
+        from handtrack.fit.size import estimate_hand_size
+
+        name = self.variant.name if self.variant.name in ("26", "21", "18") else "26"
+        clouds = [c for c, _ in self._calib]
+        poses = [_to_full26(self.variant, p) for _, p in self._calib]
+        est = estimate_hand_size(clouds, self.hand, poses, viewpoint=self.viewpoint,
+                                 variant=name, fingers=s.calibrate_fingers)
+        self.size_estimate = est
+        self._build(est.hand)
+        params = _from_full26(self.variant, est.poses[-1])
+        self._samples = self._surface(self.variant.model, params)
+        self._prev2 = None
+        return params
 
     # -- helpers -------------------------------------------------------------
     def _subset(self, points, n):
@@ -363,6 +404,12 @@ class Tracker:
         self._lost = conf < s.lost_below
         if self._lost:
             status = "lost"
+        params = self._maybe_calibrate(P, res.params_full, conf)
+        if params is not res.params_full:  # the hand was just sized: its refitted pose
+            res.params_full = params
+            model = self.variant.model
+            conf = self.confidence(model, params, P, self._samples)
+            status = "sized"
         self._prev2, self._prev = self._prev, res.params_full
         full26 = _to_full26(self.variant, res.params_full)
         return FrameOutput(
