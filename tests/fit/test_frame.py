@@ -1,0 +1,156 @@
+"""One-frame fit: accuracy against ground truth from far starts, variants, settings."""
+
+import numpy as np
+import pytest
+from fit_cloud_sampler import sample_visible_cloud
+from scipy.spatial.transform import Rotation
+
+from handtrack.fit.frame import (
+    FitSettings,
+    FrameResult,
+    fit_frame,
+    model_surface_samples,
+    wrap_rotvec,
+)
+from handtrack.fit.lm import STATUS_MESSAGES
+from handtrack.io.hand_file import default_hand
+from handtrack.model.variants import make_variant
+
+
+@pytest.fixture(scope="module")
+def variant():
+    return make_variant("26", default_hand())
+
+
+def pose(variant, t, rv, flex_deg):
+    a = variant.model.zero_pose(translation=t, rotvec=rv)
+    a[6:] = np.radians(flex_deg)
+    return variant.to_full(variant.project(variant.from_full(a)))
+
+
+POSES = {
+    "open": ((-90, -10, 400), (0.1, -0.2, 0.15),
+             [25, 10, 25, 25] + [25, 3, 25, 25, 25, 0, 25, 25, 25, -3, 25, 25, 25, -6, 25, 25]),
+    "mixed": ((-80, 0, 420), (0.5, 0.4, 0.2),
+              [10, 30, 20, 10] + [50, 5, 60, 30, 10, 0, 20, 10, 40, -5, 70, 40, 5, -10, 10, 5]),
+    "fist": ((-70, 10, 380), (-0.3, 0.2, -0.4), [40, 20, 40, 40] + [70, 0, 80, 50] * 4),
+}
+
+
+def far_start(variant, a, rng):
+    """15 mm, 15 degrees of global rotation and 20 degrees on every joint away, clipped."""
+    m = variant.model
+    b = a.copy()
+    d = rng.normal(size=3)
+    b[:3] += 15.0 * d / np.linalg.norm(d)
+    ax = rng.normal(size=3)
+    ax /= np.linalg.norm(ax)
+    b[3:6] = (Rotation.from_rotvec(np.radians(15) * ax) * Rotation.from_rotvec(a[3:6])).as_rotvec()
+    b[6:] += np.radians(20.0) * rng.choice([-1.0, 1.0], size=b.size - 6)
+    return np.clip(b, m.lower, m.upper)
+
+
+@pytest.fixture(scope="module")
+def scenes(variant):
+    m = variant.model
+    out = {}
+    for i, (name, (t, rv, flex)) in enumerate(POSES.items()):
+        a = pose(variant, t, rv, flex)
+        cloud = sample_visible_cloud(m, a, n=10000, noise_mm=1.0, seed=10 + i)
+        out[name] = (a, cloud, model_surface_samples(m, a))
+    return out
+
+
+def joint_error(variant, a, b):
+    return np.linalg.norm(variant.model.joints(a) - variant.model.joints(b), axis=1)
+
+
+@pytest.mark.parametrize("name", list(POSES))
+def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
+    a, cloud, samples = scenes[name]
+    rng = np.random.default_rng(100 + list(POSES).index(name))
+    start = far_start(variant, a, rng)
+    assert joint_error(variant, start, a).mean() > 15.0  # really far
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5),
+                    model_samples=samples, viewpoint=(0, 0, 0))
+    err = joint_error(variant, res.params_full, a)
+    assert err.mean() < 2.0, (name, err.mean(), err.max())
+    assert isinstance(res, FrameResult) and res.status in STATUS_MESSAGES
+    assert res.iterations > 0 and res.n_eval > res.iterations // 2 and res.time_ms > 0
+    # the energy is the noise's: e1 ~ 1 mm^2
+    assert 0.7 < res.e1 < 1.6 and res.e2 < 3.0
+    assert res.energy == pytest.approx(0.8 * res.e1 + 0.2 * res.e2, rel=1e-9)
+    np.testing.assert_allclose(res.params_full, variant.to_full(res.params_free), atol=1e-12)
+    assert variant.satisfied(res.params_free, tol=1e-9)
+
+
+def test_edt_distance_map_also_recovers(variant, scenes):
+    a, cloud, samples = scenes["open"]
+    start = far_start(variant, a, np.random.default_rng(7))
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, e2_mode="edt"),
+                    model_samples=samples)
+    assert joint_error(variant, res.params_full, a).mean() < 2.0
+
+
+def test_reduced_variant_fits_in_its_own_parameters(scenes):
+    v = make_variant("18", default_hand())
+    a_full, cloud, samples = scenes["open"]
+    a = v.to_full(v.project(v.from_full(a_full)))  # the nearest 18-DOF pose
+    start = a.copy()
+    start[:3] += [6.0, -4.0, 5.0]
+    start[6:] = v.to_full(v.project(v.from_full(start)))[6:] * 0.6
+    start = v.to_full(v.project(v.from_full(start)))
+    res = fit_frame(v, cloud, start, FitSettings(max_iter=40), model_samples=samples)
+    assert res.params_free.shape == (18,)
+    np.testing.assert_allclose(res.params_full, v.to_full(res.params_free), atol=1e-12)
+    # the 18-DOF pose closest to the truth is found (up to what the coupling cannot express)
+    assert joint_error(v, res.params_full, a_full).mean() < 4.0
+    assert joint_error(v, res.params_full, a_full).mean() < 0.5 * joint_error(
+        v, start, a_full).mean()
+
+
+def test_zero_iterations_returns_the_projected_start(variant, scenes):
+    a, cloud, samples = scenes["open"]
+    start = a.copy()
+    start[10] = 5.0  # far past index_mcp_flex's upper limit
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=0, rigid_iter=0),
+                    model_samples=samples)
+    assert res.iterations == 0
+    assert res.params_full[10] == pytest.approx(variant.model.upper[10])
+
+
+def test_rotation_vector_is_rewrapped():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        r = rng.normal(size=3)
+        r *= rng.uniform(np.pi, 3 * np.pi) / np.linalg.norm(r)
+        w = wrap_rotvec(r)
+        assert np.linalg.norm(w) <= np.pi + 1e-12
+        np.testing.assert_allclose(Rotation.from_rotvec(w).as_matrix(),
+                                   Rotation.from_rotvec(r).as_matrix(), atol=1e-12)
+    small = np.array([0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(wrap_rotvec(small), small)
+
+
+def test_fit_near_the_half_turn_keeps_the_rotation_vector_short(variant):
+    m = variant.model
+    a = pose(variant, (0, 0, 400), (0.0, 0.0, np.pi - 0.02), [10] * 20)
+    cloud = sample_visible_cloud(m, a, n=3000, noise_mm=0.5, seed=4)
+    start = a.copy()
+    start[3:6] = wrap_rotvec(np.array([0.0, 0.0, np.pi - 0.15]))
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=30))
+    assert np.linalg.norm(res.params_full[3:6]) <= np.pi + 1e-9
+    assert joint_error(variant, res.params_full, a).mean() < 2.0
+
+
+@pytest.mark.parametrize("bad", [dict(K=1.5), dict(e2_mode="octree"), dict(visibility="x"),
+                                 dict(max_iter=-1), dict(e1_points=0),
+                                 dict(visibility_passes=0)])
+def test_bad_settings_are_refused(bad):
+    with pytest.raises(ValueError):
+        FitSettings(**bad)
+
+
+def test_empty_cloud_is_refused(variant):
+    with pytest.raises(ValueError, match="empty"):
+        fit_frame(variant, np.zeros((0, 3)), variant.model.zero_pose((0, 0, 400)))
