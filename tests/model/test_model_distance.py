@@ -219,3 +219,29 @@ def test_fast_kernel_matches_the_reference_kernel(kind, side):
         np.testing.assert_array_equal(d1, d)
         np.testing.assert_array_equal(g1, g)
     assert model.distance(np.zeros((0, 3)), a).shape == (0,)
+
+
+def test_vectorised_exp_and_log_are_accurate():
+    from numba import njit
+
+    from handtrack.model.kernels import EXP_CUTOFF, exp_neg, log_small
+
+    @njit
+    def run(x, y):
+        e = np.empty_like(x)
+        lg = np.empty_like(y)
+        for i in range(x.shape[0]):
+            e[i] = exp_neg(x[i])
+            lg[i] = log_small(y[i])
+        return e, lg
+
+    x = np.r_[0.0, 1e-300, 0.5 * np.log(2), 1.5 * np.log(2), EXP_CUTOFF, EXP_CUTOFF + 1e-9,
+              RNG.uniform(0, EXP_CUTOFF, 20000)]
+    y = np.r_[1.0, np.nextafter(1.0, 2.0), 2.0, 45.0, RNG.uniform(1, 45, 20000),
+              RNG.uniform(1, 1 + 1e-3, 1000)]
+    e, lg = run(x, y)
+    ref = np.where(x <= EXP_CUTOFF, np.exp(-x), 0.0)
+    assert e[0] == 1.0 and lg[0] == 0.0  # exact where the blend relies on it
+    assert e[5] == 0.0
+    assert np.max(np.abs(e - ref) / np.maximum(ref, 1e-300)) < 5e-16
+    assert np.max(np.abs(lg - np.log(y))) < 1e-15

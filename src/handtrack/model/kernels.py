@@ -597,6 +597,42 @@ def exp_neg(x):
     return p if x <= EXP_CUTOFF else 0.0
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def log_small(x):
+    """``log(x)`` for ``1 <= x <= 45``, branch-free, to 2 ulp (vectorises).
+
+    ``x = 2^k m`` with ``m`` in ``[1/sqrt 2, sqrt 2]`` by three exact
+    selects, then ``log m = 2 atanh z``, ``z = (m - 1) / (m + 1)``,
+    ``|z| <= 0.172``, by its series to ``z^23`` (remainder < 1e-19).
+    """
+    m = x
+    k = 0.0
+    c = m > 11.313708498984761
+    m = m * (0.0625 if c else 1.0)
+    k = k + (4.0 if c else 0.0)
+    c = m > 2.8284271247461903
+    m = m * (0.25 if c else 1.0)
+    k = k + (2.0 if c else 0.0)
+    c = m > 1.4142135623730951
+    m = m * (0.5 if c else 1.0)
+    k = k + (1.0 if c else 0.0)
+    z = (m - 1.0) / (m + 1.0)
+    z2 = z * z
+    p = 1.0 / 23.0
+    p = p * z2 + 1.0 / 21.0
+    p = p * z2 + 1.0 / 19.0
+    p = p * z2 + 1.0 / 17.0
+    p = p * z2 + 1.0 / 15.0
+    p = p * z2 + 1.0 / 13.0
+    p = p * z2 + 1.0 / 11.0
+    p = p * z2 + 1.0 / 9.0
+    p = p * z2 + 1.0 / 7.0
+    p = p * z2 + 1.0 / 5.0
+    p = p * z2 + 1.0 / 3.0
+    p = p * z2 + 1.0
+    return (k * 6.93147180369123816490e-01 + 2.0 * z * p) + k * 1.90821492927058770002e-10
+
+
 @njit(cache=True)
 def metaball_prepare(links, chains, bone_dofs, P):
     """Per closest ellipsoid: its selection, the bones it moves and the Jacobian's layout.
@@ -738,9 +774,12 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
     for k in range(1, ns):
         for t in range(m):
             SS[t] += W[k, t]
-    for t in range(m):
-        s = SS[t]
-        d_out[order[j0 + t]] = DM[t] - blend * math.log(s) if s != 1.0 else DM[t]
+    if ns <= 45:
+        for t in range(m):
+            d_out[order[j0 + t]] = DM[t] - blend * log_small(SS[t])
+    else:
+        for t in range(m):
+            d_out[order[j0 + t]] = DM[t] - blend * math.log(SS[t])
     if mode == 0:
         return
     for t in range(m):
