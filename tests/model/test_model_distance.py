@@ -232,6 +232,7 @@ def test_vectorised_exp_and_log_are_accurate():
         lg = np.empty_like(y)
         for i in range(x.shape[0]):
             e[i] = exp_neg(x[i])
+        for i in range(y.shape[0]):
             lg[i] = log_small(y[i])
         return e, lg
 
