@@ -2,10 +2,11 @@
 
 Each image is mosaicked as RGGB and reconstructed by every method of
 ``handtrack.imaging.bayer``; PSNR over the three channels with an 8-pixel
-border left out, and speed in Mpix/s (median over the images of the best of
-``--repeat`` runs, after a warm-up call that compiles numba). Everything runs
-on one core (OpenCV is set to one thread), as in the pipeline, which gives
-each camera of a pair one core.
+border left out, and speed in Mpix/s: median over the images of the best of
+``--repeat`` runs (the best filters out the other processes of a busy
+machine), after a warm-up call that compiles numba. Everything runs on one
+core (OpenCV is set to one thread), as in the pipeline, which gives each
+camera of a pair one core.
 
 A second table times the undistortion of a 640x480 mosaic, the pipeline's
 case: ``remap_bayer`` (sampling the raw mosaic directly, the report's way)
@@ -56,7 +57,7 @@ def area_half(img, dy=0, dx=0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="8 images, one timed run each")
-    ap.add_argument("--repeat", type=int, default=3, help="timed runs per image (best)")
+    ap.add_argument("--repeat", type=int, default=7, help="timed runs per image (best)")
     args = ap.parse_args(argv)
 
     import cv2
@@ -104,13 +105,23 @@ def main(argv=None):
     K = np.array([[520.0, 0, 318], [0, 520, 243], [0, 0, 1]])
     dist = np.array([-0.25, 0.1, 0.001, -0.001, 0.0])
     mx, my = cv2.initUndistortRectifyMap(K, dist, None, K, (640, 480), cv2.CV_32FC1)
-    runs = 3 if args.quick else 15
+    runs = 3 if args.quick else 21
     print("\nundistorting a 640x480 mosaic (ms, best of", runs, "runs) and sub-pixel PSNR "
           "(Kodak halved, sampled half a pixel off the grid)")
-    print(f"{'method':<20}{'remap_bayer ms':>15}{'demosaic+cv2.remap ms':>23}"
-          f"{'PSNR direct':>13}{'PSNR two-step':>15}")
     halves = [area_half(im) for im in images]
     truths = [area_half(im, 1, 1) for im in images]
+    grids = {}
+    for t in truths:
+        if t.shape[:2] not in grids:
+            v, u = np.mgrid[:t.shape[0], :t.shape[1]].astype(np.float32) + np.float32(0.5)
+            grids[t.shape[:2]] = (u, v)
+    ideal = np.mean([psnr(cv2.remap(np.clip(np.rint(hf), 0, 255).astype(np.uint8),
+                                    *grids[t.shape[:2]], cv2.INTER_LINEAR), t)
+                     for hf, t in zip(halves, truths, strict=True)])
+    print(f"(the full RGB image remapped bilinearly, the interpolation's own error: "
+          f"{ideal:.2f} dB)")
+    print(f"{'method':<20}{'remap_bayer ms':>15}{'demosaic+cv2.remap ms':>23}"
+          f"{'PSNR direct':>13}{'PSNR two-step':>15}")
     for m in B.SAMPLING_METHODS:
         B.remap_bayer(raw, "RGGB", mx, my, m)
         t1 = best_time(lambda m=m: B.remap_bayer(raw, "RGGB", mx, my, m), runs)
@@ -119,8 +130,7 @@ def main(argv=None):
         pd, pt = [], []
         for half, truth in zip(halves, truths, strict=True):
             hraw = B.mosaic(np.clip(np.rint(half), 0, 255).astype(np.uint8), "RGGB")
-            h, w = truth.shape[:2]
-            v, u = np.mgrid[:h, :w].astype(np.float32) + np.float32(0.5)
+            u, v = grids[truth.shape[:2]]
             direct = B.remap_bayer(hraw, "RGGB", u, v, m)
             two = cv2.remap(B.demosaic(hraw, "RGGB", m), u, v, cv2.INTER_LINEAR)
             pd.append(psnr(direct, truth))

@@ -83,10 +83,10 @@ def test_our_bilinear_matches_opencv_bilinear(pattern):
 @pytest.mark.parametrize("pattern", PATTERNS)
 @pytest.mark.parametrize("method", B.METHODS)
 def test_constant_colour_is_reconstructed_exactly(pattern, method):
-    rgb = np.empty((12, 14, 3), np.uint8)
+    rgb = np.empty((13, 15, 3), np.uint8)  # odd sizes: the last row/column differ
     rgb[...] = (173, 64, 21)
     out = B.demosaic(B.mosaic(rgb, pattern), pattern, method)
-    assert out.shape == (12, 14, 3) and out.dtype == np.uint8
+    assert out.shape == (13, 15, 3) and out.dtype == np.uint8
     np.testing.assert_array_equal(out[3:-3, 3:-3], rgb[3:-3, 3:-3])
     if method in NUMBA_METHODS:  # the mirrored border keeps it everywhere
         np.testing.assert_array_equal(out, rgb)

@@ -28,26 +28,42 @@ Methods (``demosaic(..., method=...)``):
     colour differences R - G and B - G (measured on the 24 Kodak images:
     33.5 dB against 30.3 dB for bilinear, see ``benchmarks/bench_bayer.py``).
 ``"anisotropic_plain"``
-    The report's green with red and blue interpolated linearly from their own
-    8-neighbourhood, which is all the report says of them (30.3 dB: the
-    green alone barely helps while red and blue stay bilinear).
+    The report's exact filter: its green, and red and blue interpolated
+    linearly from their own 8-neighbourhood, which is all the report says of
+    them (30.35 dB: the green alone barely helps while red and blue stay
+    bilinear).
 ``"anisotropic_hq"``
-    The same isolevel-line blend of the horizontal and vertical mean, with two
-    changes: each mean is corrected by the second difference of the site's own
-    colour (Hamilton-Adams: ``(G_left + G_right) / 2 + (2 C - C_left2 -
-    C_right2) / 4``), and the gradient magnitudes add that second difference
-    and are summed over the site and its four diagonal neighbours, the
-    weights being their squares (``wh ~ dV**2``). Red and blue as in
-    ``"anisotropic"``. 38.6 dB on Kodak, above OpenCV's VNG (35.3 dB).
-    Sub-pixel samples interpolate the green values of the four pixels around
-    the point with the report's isolevel-line rule in that axis-aligned
-    square (Fig. 7 as drawn).
+    A variant of the isolevel-line blend of the horizontal and vertical means,
+    with two changes: each mean is corrected by the second difference of the
+    site's own colour (Hamilton-Adams: ``(G_left + G_right) / 2 + (2 C -
+    C_left2 - C_right2) / 4``), and the gradient magnitudes add that second
+    difference, are summed over the site and its four diagonal neighbours
+    (weight 1/4) and enter squared (``wh ~ dV**2``). Red and blue as in
+    ``"anisotropic"``. 38.6 dB on Kodak, above OpenCV's VNG (35.3 dB), at the
+    speed of VNG.
 ``"bilinear"``
     Each colour linearly interpolated from its own neighbours (our own;
     identical to OpenCV's bilinear away from the border).
 ``"opencv_bilinear"``, ``"opencv_vng"``, ``"opencv_ea"``
     OpenCV's ``cvtColor`` conversions (8-bit only). No sub-pixel sampling.
 
+Sub-pixel sampling (:func:`sample_bayer`, :func:`remap_bayer`) computes, at
+the point itself:
+
+* green. ``"anisotropic"`` and ``"anisotropic_plain"``: the report's
+  construction for P anywhere in the square of four *measured* greens, that
+  is the diamond ``|dx| + |dy| <= 1`` around the nearest (L1) red/blue site,
+  its corners P1 = left, P2 = up, P3 = down, P4 = right; near a corner the
+  line may cut two adjacent edges, as in Fig. 7. ``"anisotropic_hq"``: the
+  same construction in the axis-aligned square of the four pixels around the
+  point (two measured greens, two estimated as in :func:`demosaic`).
+  ``"bilinear"``: bilinear in that square.
+* red and blue: bilinear interpolation over the red (blue) sites of R - G
+  (B - G), added to the green (or of R and B for the methods without colour
+  differences).
+
+At pixel centres this is exactly :func:`demosaic` (to float rounding), and
+every step reproduces an affine colour ramp exactly.
 The image border is handled by mirroring the mosaic about its edge pixels
 (reflect-101), which keeps the colour of every mirrored site.
 """
@@ -78,8 +94,10 @@ __all__ = [
 SAMPLING_METHODS = ("anisotropic", "anisotropic_hq", "anisotropic_plain", "bilinear")
 #: Every method :func:`demosaic` accepts.
 METHODS = SAMPLING_METHODS + ("opencv_bilinear", "opencv_vng", "opencv_ea")
-#: The method the pipeline uses: the best reconstruction measured, and fast
-#: enough (about 4 ms for a 640x480 image on one core, see bench_bayer.py).
+#: The method the pipeline uses: the best reconstruction measured (38.6 dB on
+#: Kodak against 33.5 for the report's filter and 35.3 for OpenCV's VNG) at
+#: about 130 Mpix/s on one core, i.e. 2.3 ms for a 640x480 image: a stereo
+#: pair on 2 cores costs about 7 % of the 33 ms frame (bench_bayer.py).
 DEFAULT_METHOD = "anisotropic_hq"
 
 # (green mode, colour-difference red/blue) of each numba method.
