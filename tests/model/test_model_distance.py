@@ -204,8 +204,9 @@ def test_fast_kernel_matches_the_reference_kernel(kind, side):
     m = model.arch
     for _ in range(2):
         a = random_pose(model, RNG)
+        far = unit(200, RNG) * RNG.uniform(300, 3000, (200, 1))  # up to 3 m away
         X = np.vstack([points_near(model, a, 3000, RNG),
-                       RNG.uniform(-150, 150, (500, 3)) + a[:3]])  # and some far away
+                       RNG.uniform(-150, 150, (500, 3)) + a[:3], far + a[:3]])
         st = model.pose(a)
         d0, g0, J0, best0 = kernels.metaball(X, st.centers, st.world_to_local, m.ell_half,
                                              m.ell_links, m.ell_params, st.twists, m.blend,
@@ -246,3 +247,15 @@ def test_vectorised_exp_and_log_are_accurate():
     assert e[5] == 0.0
     assert np.max(np.abs(e - ref) / np.maximum(ref, 1e-300)) < 5e-16
     assert np.max(np.abs(lg - np.log(y))) < 1e-15
+
+
+def test_parallel_kernel_gives_the_same_numbers():
+    model = HandModel.full(default_hand())
+    a = random_pose(model, RNG)
+    X = points_near(model, a, 5000, RNG)
+    d, g, J = model.distance_and_jacobian(X, a)
+    dp, gp, Jp = model.distance_and_jacobian(X, a, parallel=True)
+    np.testing.assert_array_equal(dp, d)
+    np.testing.assert_array_equal(gp, g)
+    np.testing.assert_array_equal(Jp, J)
+    np.testing.assert_array_equal(model.distance(X, a, parallel=True), d)

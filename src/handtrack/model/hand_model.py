@@ -143,7 +143,7 @@ class HandModel:
     def _points(self, points):
         return np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
-    def _metaball(self, points, params, mode: int):
+    def _metaball(self, points, params, mode: int, parallel: bool = False):
         """Run the metaball kernel: ``mode`` 0 distance, 1 and gradient, 2 and Jacobian."""
         st = self.pose(params)
         m = self.arch
@@ -153,21 +153,31 @@ class HandModel:
         d = np.empty(n)
         g = np.empty((n if mode >= 1 else 0, 3))
         J = np.empty((n if mode == 2 else 0, m.n_params))
-        kernels.metaball_fast(X, st.centers, st.world_to_local, m.ell_half, self._prep,
-                              m.bone_dofs, st.twists, m.blend, mode, best, d, g, J)
+        if parallel:
+            from handtrack.model.kernels_parallel import metaball_fast_parallel as run
+        else:
+            run = kernels.metaball_fast
+        run(X, st.centers, st.world_to_local, m.ell_half, self._prep, m.bone_dofs, st.twists,
+            m.blend, mode, best, d, g, J)
         return d, g, J, best
 
-    def distance(self, points, params) -> np.ndarray:
-        """Signed metaball distance of each point to the surface, shape (N,) (mm)."""
-        return self._metaball(points, params, 0)[0]
+    def distance(self, points, params, *, parallel: bool = False) -> np.ndarray:
+        """Signed metaball distance of each point to the surface, shape (N,) (mm).
 
-    def distance_and_gradient(self, points, params):
+        ``parallel=True`` spreads the points over numba's threads (same numbers).
+        """
+        return self._metaball(points, params, 0, parallel)[0]
+
+    def distance_and_gradient(self, points, params, *, parallel: bool = False):
         """Distance (N,) and its gradient in X, ``d d / d X`` (N, 3)."""
-        d, g, _, _ = self._metaball(points, params, 1)
+        d, g, _, _ = self._metaball(points, params, 1, parallel)
         return d, g
 
-    def distance_and_jacobian(self, points, params):
+    def distance_and_jacobian(self, points, params, *, parallel: bool = False):
         """Distance, its gradient in X and its Jacobian in the parameters.
+
+        One core by default (about 1 ms for 10,000 points on the full model);
+        ``parallel=True`` spreads the points over numba's threads.
 
         Returns
         -------
@@ -177,7 +187,7 @@ class HandModel:
         jac : ndarray, shape (N, P)
             ``d d / d params`` (per radian for angles, per mm for translation).
         """
-        d, g, J, _ = self._metaball(points, params, 2)
+        d, g, J, _ = self._metaball(points, params, 2, parallel)
         return d, g, J
 
     def closest_ellipsoid(self, points, params) -> np.ndarray:

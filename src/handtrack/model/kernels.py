@@ -7,6 +7,15 @@ revolute joints ``w`` = the joint's world axis, ``v = -w x pivot``; the
 global rotation vector's columns are those of the left Jacobian of SO(3).
 A distance ``d(X)`` of a point to a shape moved by ``a`` then changes as
 ``-grad d . (v_a + w_a x X)``.
+
+Two implementations of the metaball distance give the same numbers:
+:func:`metaball`, the plain per-point reference, and :func:`metaball_fast`,
+what :class:`~handtrack.model.hand_model.HandModel` runs: pass 1 finds each
+point's closest ellipsoid in float32 (ellipsoid-major, vectorised; near ties
+re-decided in float64), then the points are grouped by closest ellipsoid so
+that pass 2 (float64 ``d3``, blend, gradient, Jacobian) runs over blocks of
+points sharing one selection, vectorised. :mod:`.kernels_parallel` spreads
+both passes over threads.
 """
 
 from __future__ import annotations
