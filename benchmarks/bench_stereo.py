@@ -7,7 +7,8 @@ colour, distance to the previous hand, voxel subsampling); each stage's median
 time over the runs is printed for each backend. Then the Middlebury table:
 density (kept / pixels with ground truth) and bad-2 (kept pixels more than
 2 px wrong) on Teddy and Cones (2003) and Motorcycle (2014, scikit-image's
-500x741 copy).
+500x741 copy), and (without --quick) the 3D error of each demosaicing method
+on planes textured with Kodak photographs.
 
     python benchmarks/bench_stereo.py [--quick] [--runs N]
 """
@@ -67,7 +68,12 @@ def bench_pipeline(runs: int):
     from handtrack.cloud.skin import DEFAULT_SKIN
     from handtrack.cloud.subsample import voxel_subsample
     from handtrack.stereo.disparity import compute_disparity
-    from handtrack.stereo.pipeline import disparity_range, pair_to_cloud, rectify_raw
+    from handtrack.stereo.pipeline import (
+        DEFAULT_DEMOSAIC,
+        disparity_range,
+        pair_to_cloud,
+        rectify_raw,
+    )
     from handtrack.stereo.rectify import rectify_pair
     from handtrack.stereo.triangulate import disparity_to_cloud
 
@@ -77,15 +83,18 @@ def bench_pipeline(runs: int):
     print(f"synthetic 640x480 RGGB pair, baseline {pair.baseline_mm:.0f} mm, rectified f "
           f"{pair.focal_px:.0f} px, depths {depth[0]:.0f}-{depth[1]:.0f} mm; "
           f"rectify_pair (once per rig) {t_rect:.0f} ms")
-    backends = [("ncc", {}), ("sgbm", {"mode": "sgbm"}), ("sgbm", {"mode": "3way"})]
+    backends = [("ncc", "ncc", {}, DEFAULT_DEMOSAIC),
+                ("sgbm", "sgbm", {"mode": "sgbm"}, DEFAULT_DEMOSAIC),
+                ("sgbm-3way", "sgbm", {"mode": "3way"}, DEFAULT_DEMOSAIC),
+                ("ncc+bilin", "ncc", {}, "opencv_bilinear"),
+                ("3way+bilin", "sgbm", {"mode": "3way"}, "opencv_bilinear")]
     rows = []
-    for method, opts in backends:
-        name = method if not opts else f"{method}/{opts['mode']}"
+    for name, method, opts, dm in backends:
         lo, num = disparity_range(pair, depth, 16 if method == "sgbm" else 1)
         # warm up (numba's first call loads the compiled code)
         compute_disparity(np.zeros((480, 640), np.uint8), np.zeros((480, 640), np.uint8),
                           lo, num, method=method, **opts)
-        t1, (rgb, gl, gr) = median_ms(lambda: rectify_raw(pair, raw_l, raw_r), runs)
+        t1, (rgb, gl, gr) = median_ms(lambda: rectify_raw(pair, raw_l, raw_r, dm), runs)  # noqa: B023
         t2, disp = median_ms(lambda: compute_disparity(gl, gr, lo, num,  # noqa: B023
                                                        method=method, **opts), runs)  # noqa: B023
         t3, (P, C) = median_ms(lambda: disparity_to_cloud(disp, pair, rgb), runs)  # noqa: B023
@@ -98,10 +107,10 @@ def bench_pipeline(runs: int):
 
         t4, (kept, n_skin) = median_ms(filt, runs)
 
-        def total(lo=lo, num=num, method=method, opts=opts):
+        def total(lo=lo, num=num, method=method, opts=opts, dm=dm):
             P, C = pair_to_cloud(raw_l, raw_r, left, right, method=method, min_disp=lo,
                                  num_disp=num, colour_filter=DEFAULT_SKIN, pair=pair,
-                                 disparity_options=opts)
+                                 disparity_options=opts, demosaic_method=dm)
             keep = within_distance(P, surface, 100.0)
             return P[keep][voxel_subsample(P[keep], target_count=2000)]
 
@@ -111,6 +120,7 @@ def bench_pipeline(runs: int):
 
     print(f"\nmedian of {runs} runs (ms); numba threads {numba.get_num_threads()}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    print(f"demosaic: {DEFAULT_DEMOSAIC} unless '+bilin' (OpenCV's bilinear)")
     hdr = (f"{'backend':<10} {'disp':>4} {'demosaic+remap':>14} {'disparity':>9} "
            f"{'triangulate':>11} {'filter':>6} {'total':>6} {'points':>7} {'skin+near':>9} "
            f"{'kept':>5}")
@@ -125,6 +135,46 @@ def bench_pipeline(runs: int):
     print("  total = pair_to_cloud with the skin filter, then distance filter and subsampling "
           "to 2000 points")
     print("  filter = skin ellipse + within 100 mm of the previous hand + voxel subsample")
+
+
+def bench_demosaic():
+    """Plane error with each demosaicing method, on textures from real photographs."""
+    from handtrack.stereo import scene
+    from handtrack.stereo.pipeline import pair_to_cloud
+
+    names = [n for n in ("kodim08", "kodim13", "kodim19")
+             if (DATA / "kodak" / f"{n}.png").is_file()]
+    if not names:
+        print("\ndemosaicing: needs ../shared/data/kodak (not in a user's clone)")
+        return
+    left, right = scene.stereo_rig(size=(640, 480), focal_px=600.0, baseline_mm=60.0,
+                                   vergence_deg=3.0, dist=(-0.1, 0.02, 0, 0, 0), bayer="RGGB")
+    n = np.array([0.2, -0.1, 1.0])
+    n /= np.linalg.norm(n)
+    u = np.cross([0.0, 1.0, 0.0], n)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    c = np.array([0.0, 0.0, 500.0])
+    methods = [("opencv_bilinear", False), ("anisotropic", False), ("anisotropic_hq", False),
+               ("anisotropic_hq", True)]
+    print("\nDemosaicing -> NCC cloud of a plane at 500 mm textured with a Kodak photograph: "
+          "median / 90th percentile distance to the plane (mm), points")
+    print(f"{'method':<26}" + "".join(f"{nm:>24}" for nm in names))
+    results = {m: [] for m in methods}
+    for nm in names:
+        tex = cv2.cvtColor(cv2.imread(str(DATA / "kodak" / f"{nm}.png")), cv2.COLOR_BGR2RGB)
+        plane = scene.Plane(c - u * 220 - v * 165, u, v, tex, mm_per_px=0.55)
+        raws = [scene.mosaic(scene.render(cam, [plane], supersample=2)[0], "RGGB")
+                for cam in (left, right)]
+        for m, one in methods:
+            P, _ = pair_to_cloud(raws[0], raws[1], left, right, method="ncc",
+                                 depth_range_mm=(350, 800), demosaic_method=m, one_step=one)
+            err = np.abs(np.einsum("nj,j->n", P - c, n))
+            results[(m, one)].append(f"{np.median(err):.3f} / {np.percentile(err, 90):.2f} / "
+                                     f"{len(P) // 1000}k")
+    for (m, one), cells in results.items():
+        label = m + (" (one step)" if one else "")
+        print(f"{label:<26}" + "".join(f"{x:>24}" for x in cells))
 
 
 def middlebury_sets(quick: bool):
@@ -184,6 +234,8 @@ def main():
     runs = args.runs or (5 if args.quick else 20)
     bench_pipeline(runs)
     bench_middlebury(args.quick, runs)
+    if not args.quick:
+        bench_demosaic()
 
 
 if __name__ == "__main__":

@@ -27,6 +27,17 @@ def test_matches_brute_force(d_max):
     assert 0 < got.sum() < len(points)
 
 
+def test_sparse_samples_over_a_large_extent():
+    """A tiny d_max over metres of samples: the k-d tree path, same answer."""
+    rng = np.random.default_rng(1)
+    surface = rng.uniform(-5000, 5000, (300, 3))
+    points = np.concatenate([surface + rng.normal(0, 0.4, (300, 3)),
+                             rng.uniform(-5000, 5000, (500, 3))])
+    got = within_distance(points, surface, 0.5)
+    np.testing.assert_array_equal(got, brute_force(points, surface, 0.5))
+    assert 50 < got.sum() < 300
+
+
 def test_boundary_is_inclusive_and_empty_inputs():
     surface = np.array([[0.0, 0.0, 0.0]])
     points = np.array([[10.0, 0, 0], [10.001, 0, 0], [0, 0, 0]])

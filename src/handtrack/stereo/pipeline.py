@@ -16,11 +16,13 @@ import numpy as np
 
 from handtrack.camera.camera import BAYER_PATTERNS, Camera
 from handtrack.errors import InputError
+from handtrack.imaging.bayer import demosaic, remap_bayer
 from handtrack.stereo.disparity import compute_disparity
 from handtrack.stereo.rectify import RectifiedPair, cached_rectify_pair
 from handtrack.stereo.triangulate import disparity_to_cloud
 
 __all__ = [
+    "DEFAULT_DEMOSAIC",
     "ColourFilter",
     "to_colour",
     "rectify_raw",
@@ -28,14 +30,13 @@ __all__ = [
     "pair_to_cloud",
 ]
 
-# OpenCV names a Bayer code by the 2x2 block starting at (1, 1); our patterns
-# name the top-left block (RGGB: R at (0, 0)), which OpenCV also spells out.
-_CV_BAYER = {
-    "RGGB": cv2.COLOR_BayerRGGB2RGB,
-    "BGGR": cv2.COLOR_BayerBGGR2RGB,
-    "GRBG": cv2.COLOR_BayerGRBG2RGB,
-    "GBRG": cv2.COLOR_BayerGBRG2RGB,
-}
+#: Demosaicing of the pipeline (:mod:`handtrack.imaging.bayer`). Measured on
+#: planes textured with Kodak photographs (kodim08, 13, 19) at 500 mm, 640x480,
+#: NCC: median distance to the plane 0.33-0.44 mm with ``anisotropic_hq``,
+#: 0.46-0.55 mm with bilinear, 0.50-0.55 mm with ``anisotropic``, and 7% more
+#: points kept; sampling the mosaic at the maps' real positions (``one_step``)
+#: changed nothing measurable (``benchmarks/bench_stereo.py`` prints this).
+DEFAULT_DEMOSAIC = "anisotropic_hq"
 
 
 class ColourFilter(Protocol):
@@ -48,12 +49,20 @@ class ColourFilter(Protocol):
     def __call__(self, colours: np.ndarray) -> np.ndarray: ...
 
 
-def _demosaic(raw: np.ndarray, pattern: str) -> np.ndarray:
-    """Bayer mosaic (h, w) -> RGB (h, w, 3), same dtype (OpenCV's bilinear)."""
-    return cv2.cvtColor(raw, _CV_BAYER[pattern])
+def _mosaic_pattern(img: np.ndarray, bayer: str, name: str) -> str:
+    """The checked pattern of a raw mosaic."""
+    pattern = str(bayer).upper()
+    if pattern not in BAYER_PATTERNS:
+        raise InputError(f"unknown Bayer pattern {bayer!r} (one of {BAYER_PATTERNS})",
+                         field="bayer")
+    if img.ndim != 2:
+        raise InputError(f"a Bayer image must have one channel, got shape {img.shape}",
+                         field=name)
+    return pattern
 
 
-def to_colour(image: np.ndarray, bayer: str | None, name: str = "image") -> np.ndarray:
+def to_colour(image: np.ndarray, bayer: str | None, name: str = "image",
+              demosaic_method: str = DEFAULT_DEMOSAIC) -> np.ndarray:
     """A camera's image as RGB (h, w, 3) uint8.
 
     Parameters
@@ -63,17 +72,15 @@ def to_colour(image: np.ndarray, bayer: str | None, name: str = "image") -> np.n
         ``(h, w)`` grey.
     bayer : str or None
         The camera's pattern (:data:`handtrack.camera.camera.BAYER_PATTERNS`).
+    name : str
+        Names the image in error messages.
+    demosaic_method : str
+        A method of :func:`handtrack.imaging.bayer.demosaic`.
     """
     img = np.asarray(image)
     if bayer is not None:
-        pattern = str(bayer).upper()
-        if pattern not in BAYER_PATTERNS:
-            raise InputError(f"unknown Bayer pattern {bayer!r} (one of {BAYER_PATTERNS})",
-                             field="bayer")
-        if img.ndim != 2:
-            raise InputError(f"a Bayer image must have one channel, got shape {img.shape}",
-                             field=name)
-        img = _demosaic(np.ascontiguousarray(img), pattern)
+        pattern = _mosaic_pattern(img, bayer, name)
+        img = demosaic(np.ascontiguousarray(img), pattern, demosaic_method)
     elif img.ndim == 2:
         img = np.repeat(img[:, :, None], 3, axis=2)
     elif img.ndim != 3 or img.shape[2] not in (3, 4):
@@ -86,9 +93,23 @@ def to_colour(image: np.ndarray, bayer: str | None, name: str = "image") -> np.n
     return np.ascontiguousarray(img[:, :, :3])
 
 
-def rectify_raw(pair: RectifiedPair, raw_left: np.ndarray, raw_right: np.ndarray
+def rectify_raw(pair: RectifiedPair, raw_left: np.ndarray, raw_right: np.ndarray,
+                demosaic_method: str = DEFAULT_DEMOSAIC, one_step: bool = False
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Demosaic and rectify one frame of a pair.
+
+    Parameters
+    ----------
+    pair : RectifiedPair
+    raw_left, raw_right : ndarray
+        The images as recorded (see :func:`pair_to_cloud`).
+    demosaic_method : str
+        A method of :func:`handtrack.imaging.bayer.demosaic`.
+    one_step : bool
+        For Bayer cameras, sample the mosaic directly at the rectification
+        map's real-valued positions (:func:`handtrack.imaging.bayer.remap_bayer`,
+        the report's way, about 10x slower) instead of demosaicing the pixel
+        grid and then resampling (``cv2.remap``, bilinear).
 
     Returns
     -------
@@ -98,17 +119,27 @@ def rectify_raw(pair: RectifiedPair, raw_left: np.ndarray, raw_right: np.ndarray
         Rectified grey images (0.299 R + 0.587 G + 0.114 B, report 2.2).
     """
     cl, cr = pair.cam_left, pair.cam_right
-    rgb_l = to_colour(raw_left, cl.bayer, "raw_left")
-    rgb_r = to_colour(raw_right, cr.bayer, "raw_right")
-    grey_r = cv2.cvtColor(rgb_r, cv2.COLOR_RGB2GRAY)
     w, h = cl.image_size
-    for name, img in (("raw_left", rgb_l), ("raw_right", grey_r)):
+    for name, img in (("raw_left", raw_left), ("raw_right", raw_right)):
+        img = np.asarray(img)
         if img.shape[0] != h or img.shape[1] != w:
             raise InputError(f"image is {img.shape[1]}x{img.shape[0]}, the camera is {w}x{h}",
                              field=name)
-    left_rgb = cv2.remap(rgb_l, pair.fixed_left[0], pair.fixed_left[1], cv2.INTER_LINEAR)
-    right_grey = cv2.remap(grey_r, pair.fixed_right[0], pair.fixed_right[1], cv2.INTER_LINEAR)
+    out = []
+    for name, raw, cam, fixed, fmap in (
+            ("raw_left", raw_left, cl, pair.fixed_left, pair.map_left),
+            ("raw_right", raw_right, cr, pair.fixed_right, pair.map_right)):
+        if one_step and cam.bayer is not None:
+            raw = np.asarray(raw)
+            rgb = remap_bayer(raw, _mosaic_pattern(raw, cam.bayer, name), fmap[..., 0],
+                              fmap[..., 1], method=demosaic_method)
+        else:
+            rgb = cv2.remap(to_colour(raw, cam.bayer, name, demosaic_method), fixed[0],
+                            fixed[1], cv2.INTER_LINEAR)
+        out.append(rgb)
+    left_rgb, right_rgb = out
     left_grey = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
+    right_grey = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
     return left_rgb, left_grey, right_grey
 
 
@@ -134,6 +165,7 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
                   min_disp: int | None = None, num_disp: int | None = None,
                   mask: np.ndarray | None = None, colour_filter: ColourFilter | None = None,
                   pair: RectifiedPair | None = None, disparity_options: dict | None = None,
+                  demosaic_method: str = DEFAULT_DEMOSAIC, one_step: bool = False,
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Coloured world cloud of one stereo frame.
 
@@ -160,6 +192,8 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
         A precomputed rectification; default the cached one of these cameras.
     disparity_options : dict, optional
         Extra keyword arguments of the backend (``window``, ...).
+    demosaic_method, one_step : str, bool
+        Colour reconstruction of Bayer images (see :func:`rectify_raw`).
 
     Returns
     -------
@@ -170,7 +204,8 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
     """
     if pair is None:
         pair = cached_rectify_pair(cam_left, cam_right)
-    left_rgb, left_grey, right_grey = rectify_raw(pair, raw_left, raw_right)
+    left_rgb, left_grey, right_grey = rectify_raw(pair, raw_left, raw_right, demosaic_method,
+                                                  one_step)
     if min_disp is None or num_disp is None:
         lo, num = disparity_range(pair, depth_range_mm, 16 if method == "sgbm" else 1)
         min_disp = lo if min_disp is None else min_disp
