@@ -132,6 +132,19 @@ def test_rectify_raw_matches_rectify_images(bayer_frame):
     assert np.abs(grey_r - grey_ref).mean() < 1.0
 
 
+def test_one_step_sampling_of_the_mosaic_matches_two_steps(bayer_frame):
+    """Sampling the mosaic at the maps' positions ~ demosaic, then bilinear remap."""
+    left, right, raw_l, raw_r, *_ = bayer_frame
+    pair = rectify_pair(left, right)
+    two = rectify_raw(pair, raw_l, raw_r, "anisotropic_hq", one_step=False)
+    one = rectify_raw(pair, raw_l, raw_r, "anisotropic_hq", one_step=True)
+    inner = (slice(8, -8), slice(8, -8))
+    for a, b in zip(two, one, strict=True):
+        diff = np.abs(a[inner].astype(float) - b[inner])
+        assert diff.mean() < 2.0
+        assert np.percentile(diff, 99) < 20
+
+
 def test_disparity_range_covers_the_depths():
     left, right = scene.stereo_rig(size=(320, 240), focal_px=400.0, baseline_mm=60.0)
     pair = rectify_pair(left, right)

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from handtrack.camera.camera import Camera
+from handtrack.camera.projection import distort, undistort_points
 from handtrack.errors import InputError
 
 __all__ = [
@@ -32,7 +33,6 @@ __all__ = [
     "cached_rectify_pair",
     "rectify_images",
     "rectify_points",
-    "distort_normalised",
 ]
 
 
@@ -99,29 +99,6 @@ class RectifiedPair:
         return Rw, tw
 
 
-def distort_normalised(x, y, dist):
-    """Apply the report's radial + tangential distortion to normalised coords.
-
-    Parameters
-    ----------
-    x, y : ndarray
-        Undistorted normalised coordinates (X/Z, Y/Z), any equal shapes.
-    dist : array_like, shape (5,)
-        ``[k1, k2, p1, p2, k3]``.
-
-    Returns
-    -------
-    xd, yd : ndarray
-        Distorted normalised coordinates.
-    """
-    k1, k2, p1, p2, k3 = (float(v) for v in dist)
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return xd, yd
-
-
 def _raw_map(cam: Camera, R_rect: np.ndarray, K_rect: np.ndarray,
              size: tuple[int, int]) -> np.ndarray:
     """Raw pixel position of every rectified pixel, shape (H, W, 2) float32."""
@@ -136,7 +113,9 @@ def _raw_map(cam: Camera, R_rect: np.ndarray, K_rect: np.ndarray,
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X / Z
         y = Y / Z
-    xd, yd = distort_normalised(x, y, cam.dist)
+    xyd = distort(np.stack([x.ravel(), y.ravel()], axis=1), cam.dist)
+    xd = xyd[:, 0].reshape(h, w)
+    yd = xyd[:, 1].reshape(h, w)
     K = cam.K
     out = np.empty((h, w, 2), dtype=np.float32)
     out[..., 0] = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
@@ -302,8 +281,8 @@ def rectify_images(pair: RectifiedPair, left: np.ndarray, right: np.ndarray,
     return out[0], out[1]
 
 
-def rectify_points(pair: RectifiedPair, points_px: np.ndarray, side: str = "left",
-                   iterations: int = 50) -> np.ndarray:
+def rectify_points(pair: RectifiedPair, points_px: np.ndarray, side: str = "left"
+                   ) -> np.ndarray:
     """Map raw pixel positions to rectified pixel positions.
 
     Parameters
@@ -312,24 +291,21 @@ def rectify_points(pair: RectifiedPair, points_px: np.ndarray, side: str = "left
     points_px : ndarray, shape (N, 2)
         Raw (distorted) pixel positions (u, v) in the ``side`` camera.
     side : {'left', 'right'}
-    iterations : int
-        Iterations of OpenCV's iterative undistortion.
 
     Returns
     -------
     ndarray, shape (N, 2)
-        Positions (x, y) in the rectified image of that side.
+        Positions (x, y) in the rectified image of that side; NaN where the
+        distortion has no inverse (far outside the calibrated image).
     """
     if side not in ("left", "right"):
         raise ValueError("side must be 'left' or 'right'")
     cam = pair.cam_left if side == "left" else pair.cam_right
     R_rect, P = (pair.R1, pair.P1) if side == "left" else (pair.R2, pair.P2)
-    pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
-    K = cam.K
-    # remove K exactly (with skew): distorted normalised coordinates
-    yd = (pts[:, 1] - K[1, 2]) / K[1, 1]
-    xd = (pts[:, 0] - K[0, 2] - K[0, 1] * yd) / K[0, 0]
-    nd = np.stack([xd, yd], axis=1).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, int(iterations), 1e-12)
-    res = cv2.undistortPoints(nd, np.eye(3), cam.dist, None, R_rect, P[:3, :3], crit)
-    return res.reshape(-1, 2)
+    xy = undistort_points(np.asarray(points_px, dtype=np.float64).reshape(-1, 2), cam)
+    # rotate the rays into the rectified frame, then the rectified K (no BLAS call)
+    M = P[:3, :3] @ R_rect
+    ray = np.stack([xy[:, 0], xy[:, 1], np.ones(len(xy))], axis=1)
+    p = np.einsum("nj,kj->nk", ray, M)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return p[:, :2] / p[:, 2:]

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from handtrack.camera.camera import Camera
+from handtrack.camera.projection import undistort_points
 
 __all__ = [
     "Plane",
@@ -92,12 +93,7 @@ def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     """
     w, h = cam.image_size
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    K = cam.K
-    yd = (v - K[1, 2]) / K[1, 1]
-    xd = (u - K[0, 2] - K[0, 1] * yd) / K[0, 0]
-    nd = np.stack([xd.ravel(), yd.ravel()], axis=1).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
-    und = cv2.undistortPoints(nd, np.eye(3), cam.dist, None, None, None, crit).reshape(h, w, 2)
+    und = undistort_points(np.stack([u.ravel(), v.ravel()], axis=1), cam).reshape(h, w, 2)
     d = np.concatenate([und, np.ones((h, w, 1))], axis=2)
     d /= np.linalg.norm(d, axis=2, keepdims=True)
     return cam.center, _rows_times(d, cam.R.T)  # R^T d for each pixel
