@@ -797,14 +797,19 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
         for t in range(m):
             W[k, t] *= SS[t]
     for t in range(m):
-        g0 = 0.0
-        g1 = 0.0
-        g2 = 0.0
-        for k in range(ns):
+        GB[0, t] = 0.0
+        GB[1, t] = 0.0
+        GB[2, t] = 0.0
+    for k in range(ns):
+        for t in range(m):
             w = W[k, t]
-            g0 += w * GX[k, t]
-            g1 += w * GY[k, t]
-            g2 += w * GZ[k, t]
+            GB[0, t] += w * GX[k, t]
+            GB[1, t] += w * GY[k, t]
+            GB[2, t] += w * GZ[k, t]
+    for t in range(m):
+        g0 = GB[0, t]
+        g1 = GB[1, t]
+        g2 = GB[2, t]
         i = order[j0 + t]
         g_out[i, 0] = g0
         g_out[i, 1] = g1
@@ -864,9 +869,10 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                 X0 = xs[t]
                 X1 = ys[t]
                 X2 = zs[t]
-                J[order[j0 + t], a] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
-                                        + w2 * (X0 * G1 - X1 * G0)
-                                        + v0 * G0 + v1 * G1 + v2 * G2)
+                DM[t] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
+                          + w2 * (X0 * G1 - X1 * G0) + v0 * G0 + v1 * G1 + v2 * G2)
+            for t in range(m):
+                J[order[j0 + t], a] = DM[t]
 
 
 @njit(cache=True)
