@@ -2,8 +2,8 @@
 
 Textured planes and spheres are ray-cast into calibrated cameras with the
 report's full camera model (distortion and skew), so the true surface under
-every pixel is known. :func:`mosaic` turns a colour image into the raw Bayer
-mosaic of a camera.
+every pixel is known. :func:`mosaic` (:func:`handtrack.imaging.bayer.mosaic`)
+turns a colour image into the raw Bayer mosaic of a camera.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 
 from handtrack.camera.camera import Camera
 from handtrack.camera.projection import undistort_points
+from handtrack.imaging.bayer import mosaic  # noqa: F401  (re-exported for scenes)
 
 __all__ = [
     "Plane",
@@ -182,20 +183,6 @@ def render(cam: Camera, objects, background: int = 0,
         image[hit] = col[hit]
         best = np.where(hit, t, best)
     return image, best
-
-
-def mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
-    """Sample an RGB image through a Bayer filter, (h, w) of the same dtype.
-
-    ``pattern`` names the colours of the top-left 2x2 block row by row
-    (``RGGB``: R at (0, 0), G at (0, 1) and (1, 0), B at (1, 1)).
-    """
-    idx = {"R": 0, "G": 1, "B": 2}
-    out = np.empty(rgb.shape[:2], rgb.dtype)
-    for k, ch in enumerate(pattern.upper()):
-        dy, dx = divmod(k, 2)
-        out[dy::2, dx::2] = rgb[dy::2, dx::2, idx[ch]]
-    return out
 
 
 def look_at(centre, target, up=(0.0, -1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
