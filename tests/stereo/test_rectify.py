@@ -141,3 +141,6 @@ def test_cached_pair_is_reused_for_equal_cameras():
     moved = Camera(K=left.K, dist=left.dist, R=left.R, T=left.T + np.array([1.0, 0, 0]),
                    image_size=left.image_size)
     assert cached_rectify_pair(moved, right) is not a
+    bayer = Camera(K=left.K, dist=left.dist, R=left.R, T=left.T, image_size=left.image_size,
+                   bayer="RGGB")
+    assert cached_rectify_pair(bayer, right).cam_left.bayer == "RGGB"

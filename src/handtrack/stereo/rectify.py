@@ -211,7 +211,7 @@ def rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = 0.0,
 
 def _camera_key(cam: Camera) -> tuple:
     return (cam.K.tobytes(), cam.dist.tobytes(), cam.R.tobytes(), cam.T.tobytes(),
-            tuple(cam.image_size))
+            tuple(cam.image_size), cam.bayer, cam.name)
 
 
 @functools.lru_cache(maxsize=8)
@@ -242,7 +242,8 @@ def cached_rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = 0.0,
     """:func:`rectify_pair`, memoised on the cameras' parameters.
 
     A rig rectifies once: later calls with equal cameras (same K, dist, R, T,
-    image size) return the same :class:`RectifiedPair` (8 rigs are kept).
+    image size, Bayer pattern and name) return the same
+    :class:`RectifiedPair` (8 rigs are kept).
     """
     size = None if size is None else (int(size[0]), int(size[1]))
     return _cached(_camera_key(cam_left), _camera_key(cam_right), float(alpha), size,
