@@ -122,7 +122,7 @@ def test_escape_from_a_finger_shifted_local_minimum(hand, model, surface):
     result = {}
     for escape in (False, True):
         tracker = Tracker(hand, TrackerSettings(escape=escape, predict=False))
-        tracker.step(surface.cloud(wrong, n=10000, seed=6))  # locks onto the wrong pose
+        tracker.start_from(wrong)  # the model sits in the wrong fingers
         out = tracker.step(cloud)
         result[escape] = (joint_error(model, out, truth), out.confidence, out.status)
     assert result[False][0] > 10.0, result  # stuck

@@ -148,3 +148,17 @@ def test_attach_round_trip_and_rigid_motion(right):
         fd = (right.attached_points(local, bones, a2 + e)
               - right.attached_points(local, bones, a2 - e)) / (2 * eps)
         np.testing.assert_allclose(JY[:, :, k], fd, atol=2e-7 * max(1.0, np.abs(fd).max()))
+
+
+@pytest.mark.parametrize("finger", ["index", "middle", "ring", "little"])
+@pytest.mark.parametrize("flex", [0.0, 0.5])
+def test_a_bent_finger_stays_joined_to_the_palm(finger, flex):
+    """The surface is one piece from the palm into the proximal phalanx (no gap at the knuckle)."""
+    model = HandModel.full(default_hand())
+    a = model.zero_pose()
+    a[PARAM_INDEX[f"{finger}_mcp_flex"]] = flex
+    J = model.joints(a)
+    mcp, pip = J[JOINT_INDEX[f"{finger}_mcp"]], J[JOINT_INDEX[f"{finger}_pip"]]
+    start = mcp - np.array([15.0, 0.0, 0.0])  # inside the palm
+    path = start + np.outer(np.linspace(0.0, 1.0, 200), (mcp + pip) / 2 - start)
+    assert model.distance(path, a).max() < 0.0

@@ -293,6 +293,20 @@ class Tracker:
         return fit_frame(variant, points, start, fs, model_samples=samples,
                          viewpoint=self.viewpoint)
 
+    def start_from(self, params) -> None:
+        """Track on from a known pose (a manual first frame, as in the report).
+
+        Parameters
+        ----------
+        params : array_like, shape (26,)
+            Full-model pose; for the '9' and '6' variants it is mapped to
+            their model.
+        """
+        a = _from_full26(self.variant, np.asarray(params, dtype=float))
+        self._samples = self._surface(self.variant.model, a)
+        self._prev, self._prev2 = a, None
+        self._lost = False
+
     # -- initialisation ---------------------------------------------------------
     def initialise(self, points, colors=None):
         """Find the hand in a raw cloud and fit it from scratch.

@@ -53,6 +53,12 @@ BONE_NAMES: tuple[str, ...] = (
 #: of the segment radius, so the metaball surface does not pinch at joints.
 JOINT_OVERLAP = 0.6
 
+#: How far a finger's proximal phalanx ellipsoid reaches back into the palm
+#: past the MCP, as a fraction of its radius: the palm's single ellipsoid is
+#: rounded and does not cover the outer knuckles, so without this a bent
+#: index or little finger would come apart from the palm.
+PROXIMAL_BACK = 1.5
+
 #: Scale ``s`` (mm) of the metaball blend ``d = -s log sum exp(-d_e / s)``.
 #: The report's form is ``s = 1`` in its units; in millimetres a blend of a
 #: few mm smooths the joints without fattening the fingers.
@@ -151,17 +157,21 @@ def _bone_frame(origin, child):
     return np.column_stack([x, y, z])
 
 
-def _segment_ellipsoid(o, c, radius, distal):
-    """Centre, axes and half lengths of the ellipsoid of a segment ``o -> c``."""
+def _segment_ellipsoid(o, c, radius, distal, back=None):
+    """Centre, axes and half lengths of the ellipsoid of a segment ``o -> c``.
+
+    The ellipsoid overlaps its neighbours by ``JOINT_OVERLAP * radius`` past
+    each joint (only backward for a fingertip segment); ``back`` (mm), when
+    given, is how far it reaches back past ``o`` instead (a proximal phalanx
+    reaching into the palm, so the knuckle does not open a gap when it bends).
+    """
     frame = _bone_frame(o, c)
     length = np.linalg.norm(c - o)
     ov = JOINT_OVERLAP * radius
-    if distal:  # the fingertip is the end of the segment: grow only backward
-        half = length / 2 + ov / 2
-        centre = (o + c) / 2 - frame[:, 0] * ov / 2
-    else:
-        half = length / 2 + ov
-        centre = (o + c) / 2
+    behind = ov if back is None else back
+    ahead = 0.0 if distal else ov
+    half = length / 2 + (behind + ahead) / 2
+    centre = (o + c) / 2 + frame[:, 0] * (ahead - behind) / 2
     return centre, frame, np.array([max(half, radius), radius, radius])
 
 
@@ -268,8 +278,10 @@ def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
                 a = PARAM_INDEX[f"{seg}_flex"]
                 bone_dofs[b, 0] = a
                 dof_axis[a] = frame[:, 1]
+            r = hand.segment_radius[seg]
+            back = PROXIMAL_BACK * r if (k == 0 and finger != "thumb") else None
             ell_center[b], ell_axes[b], ell_half[b] = _segment_ellipsoid(
-                o, c, hand.segment_radius[seg], distal=(k == 2))
+                o, c, r, distal=(k == 2), back=back)
             # a joint belongs to the bone it starts; the tip to the last bone
             joint_bone[JOINT_INDEX[seg]] = b
             joint_bone[JOINT_INDEX[SEGMENT_CHILD[seg]]] = b
