@@ -36,9 +36,11 @@ recomputed at every evaluation), whose gradient is exactly that of
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Protocol, Sequence
 
 import numpy as np
+from numba import njit
 
 
 class SurfaceSamples(NamedTuple):
@@ -188,6 +190,51 @@ class ModelToCloud:
         return r, J
 
 
+@njit(cache=True, fastmath=True)
+def _occluded(X, V, C, W, H, tol):
+    """Whether the segment V -> X enters an ellipsoid more than ``tol`` before X.
+
+    Each ellipsoid is the unit sphere in its frame ``p = W^T (P - C) / H``; the
+    line of sight ``V + t u`` (``|u| = 1``) enters it at the smaller root of
+    ``|o + t d|^2 = 1``.
+    """
+    M = X.shape[0]
+    E = C.shape[0]
+    out = np.zeros(M, dtype=np.bool_)
+    for m in range(M):
+        u0 = X[m, 0] - V[0]
+        u1 = X[m, 1] - V[1]
+        u2 = X[m, 2] - V[2]
+        tX = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        if tX == 0.0:
+            continue
+        u0 /= tX
+        u1 /= tX
+        u2 /= tX
+        for e in range(E):
+            qa = 0.0
+            qb = 0.0
+            qc = -1.0
+            for k in range(3):
+                w0 = W[e, 0, k]
+                w1 = W[e, 1, k]
+                w2 = W[e, 2, k]
+                o = (w0 * (V[0] - C[e, 0]) + w1 * (V[1] - C[e, 1])
+                     + w2 * (V[2] - C[e, 2])) / H[e, k]
+                d = (w0 * u0 + w1 * u1 + w2 * u2) / H[e, k]
+                qa += d * d
+                qb += d * o
+                qc += o * o
+            disc = qb * qb - qa * qc
+            if disc <= 0.0:
+                continue
+            t_in = (-qb - math.sqrt(disc)) / qa
+            if 0.0 < t_in < tX - tol:
+                out[m] = True
+                break
+    return out
+
+
 def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str = "occlusion",
                     tol_mm: float = 2.0) -> np.ndarray:
     """Which model samples a camera at ``viewpoint`` could see.
@@ -228,21 +275,10 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     mask = np.einsum("mi,mi->m", n, ray) < 0.0
     if mode == "normal" or not mask.any():
         return mask
-    # line of sight V + t u, t in [0, |X - V|], against every ellipsoid (unit sphere in its frame)
     idx = np.flatnonzero(mask)
-    tX = np.linalg.norm(ray[idx], axis=1)
-    u = ray[idx] / tX[:, None]
     C, W, H = model.ellipsoids(st)            # (E, 3), (E, 3, 3) columns = axes, (E, 3)
-    o = np.einsum("eki,ek->ei", W, V[None, :] - C) / H          # (E, 3)
-    d = np.einsum("eki,mk->mei", W, u) / H[None]                # (M', E, 3)
-    qa = np.einsum("mei,mei->me", d, d)
-    qb = np.einsum("mei,ei->me", d, o)
-    qc = np.einsum("ei,ei->e", o, o) - 1.0
-    disc = qb * qb - qa * qc[None, :]
-    hit = disc > 0.0
-    t_in = np.where(hit, (-qb - np.sqrt(np.where(hit, disc, 0.0))) / qa, np.inf)
-    occluded = np.any(hit & (t_in < tX[:, None] - tol_mm) & (t_in > 0.0), axis=1)
-    # the viewpoint inside an ellipsoid (never for a camera) would hide nothing by this test
+    occluded = _occluded(np.ascontiguousarray(X[idx]), V, np.ascontiguousarray(C),
+                         np.ascontiguousarray(W), np.ascontiguousarray(H), float(tol_mm))
     mask[idx[occluded]] = False
     return mask
 

@@ -11,6 +11,31 @@ vector is re-wrapped into ``|r| <= pi``.
 >>> samples = model_surface_samples(model, a0)          # once per sequence
 >>> res = fit_frame(variant, cloud, a0, FitSettings(), model_samples=samples)
 >>> res.params_full, res.energy, res.iterations, res.time_ms
+
+Defaults, and the measurements behind them
+------------------------------------------
+From ``benchmarks/bench_fit.py --accuracy`` (synthetic clouds: the model's
+visible surface from a camera 400 mm away, 10 000 points, 1 mm noise; mean
+joint error over a 30-frame tracking sequence, and over 18 fits from starts
+15 mm / 15 deg / 20 deg per joint away):
+
+* ``visibility='occlusion'`` with two passes: tracking 0.57 mm, far starts
+  18/18 under 2 mm. ``'normal'`` (back-face test only) 0.63 mm and 12/18,
+  ``'none'`` 2.24 mm and 5/18 (the hidden back of the hand is pulled onto
+  the cloud); one pass 13/18 (the start's visible set is wrong when the
+  start is far).
+* ``K=0.8``: K = 0.5 / 0.6 / 0.7 / 0.8 / 0.9 / 1.0 gave tracking 0.88 / 0.79 /
+  0.67 / 0.57 / 0.49 / 0.45 mm and far starts 15 / 17 / 17 / 18 / 17 / 17 of
+  18. E2 costs a little accuracy on these complete clouds but is what keeps
+  parts out of empty space (report Fig. 17, ``tests/fit/test_energy.py``).
+* ``e2_mode='kdtree'``: the EDT map (2.5 mm voxels) was as good (0.52 mm,
+  18/18) but building it costs 10-40 ms per frame against ~1 ms for the tree.
+* ``robust=False``: Huber (10 mm) changed nothing in tracking and lost one far
+  start (clouds with outliers may want it).
+* ``e1_points=2500``: E1 on all 10 000 points gains 0.02 mm for ~2x the time.
+* ``ftol=2e-3``: final energies within 0.5 % of scipy's converged LM.
+* ``rigid_iter=0``: tracking does not need it; from far starts 5 rigid steps
+  first turned 16/18 into 18/18.
 """
 
 from __future__ import annotations
@@ -82,7 +107,9 @@ class FitSettings:
     rigid_iter : int
         Before the full fit, up to this many LM steps on the global pose
         alone (the free parameters that move the hand frame): aligning the
-        palm first keeps the fingers out of wrong minima. 0 to skip.
+        palm first keeps the fingers out of wrong minima. 0 (the default,
+        for tracking, where the start is the previous frame's result) to skip;
+        about 5 for starts far from the answer.
     rigid_ftol : float
         ``ftol`` of that first stage.
     damping0 : float
@@ -90,8 +117,8 @@ class FitSettings:
     """
 
     K: float = 0.8
-    max_iter: int = 8
-    ftol: float = 1e-3
+    max_iter: int = 10
+    ftol: float = 2e-3
     xtol: float = 1e-6
     e1_points: int | None = 2500
     seed: int = 0
@@ -106,7 +133,7 @@ class FitSettings:
     visibility_passes: int = 2
     visibility_change: float = 0.02
     viewpoint: tuple = (0.0, 0.0, 0.0)
-    rigid_iter: int = 5
+    rigid_iter: int = 0
     rigid_ftol: float = 1e-2
     damping0: float = 1e-3
 

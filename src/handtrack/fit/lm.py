@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 #: Why the solver stopped.
 STATUS_MESSAGES = {
@@ -79,19 +80,24 @@ class LMResult:
 def _solve(H, g, lam, diag_floor, free):
     """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates."""
     n = g.shape[0]
-    delta = np.zeros(n)
-    idx = np.flatnonzero(free)
-    if idx.size == 0:
-        return delta
-    Hf = H[np.ix_(idx, idx)].copy()
+    all_free = bool(free.all())
+    if all_free:
+        Hf, gf = H, g
+    else:
+        idx = np.flatnonzero(free)
+        if idx.size == 0:
+            return np.zeros(n)
+        Hf, gf = H[np.ix_(idx, idx)], g[idx]
     D = np.maximum(np.diagonal(Hf), diag_floor)
-    Hf[np.diag_indices_from(Hf)] += lam * D
+    M = Hf + np.diag(lam * D)
     try:
-        L = np.linalg.cholesky(Hf)
-        y = np.linalg.solve(L, -g[idx])
-        delta[idx] = np.linalg.solve(L.T, y)
+        d = cho_solve(cho_factor(M, check_finite=False), -gf, check_finite=False)
     except np.linalg.LinAlgError:
-        delta[idx] = np.linalg.lstsq(Hf, -g[idx], rcond=None)[0]
+        d = np.linalg.lstsq(M, -gf, rcond=None)[0]
+    if all_free:
+        return d
+    delta = np.zeros(n)
+    delta[idx] = d
     return delta
 
 
@@ -106,6 +112,7 @@ def levenberg_marquardt(
     gtol: float = 1e-10,
     damping0: float = 1e-3,
     max_damping: float = 1e12,
+    predicted_stop: bool = True,
 ) -> LMResult:
     """Minimise ``0.5 |r(x)|^2`` by Levenberg-Marquardt with projection.
 
@@ -133,6 +140,12 @@ def levenberg_marquardt(
         Initial ``lambda`` (relative to ``diag(J^T J)``).
     max_damping : float
         Give up (status ``'stalled'``) when ``lambda`` exceeds this.
+    predicted_stop : bool
+        Also stop (status ``'ftol'``), without evaluating ``fun`` again, when
+        after an accepted step even the undamped Gauss-Newton step predicts a
+        decrease below ``ftol * cost`` (the Newton decrement over the
+        coordinates free to move): it saves the last evaluation that would
+        only confirm convergence.
 
     Returns
     -------
@@ -171,6 +184,12 @@ def levenberg_marquardt(
         if free.any() and np.max(np.abs(g[free])) < gtol:
             status = "gtol"
             break
+        if predicted_stop and n_acc > 0:
+            # Newton decrement: what an undamped step could still gain at best
+            d0 = _solve(H, g, 1e-9, diag_floor, free)
+            if -(float(g @ d0) + 0.5 * float(d0 @ (H @ d0))) < ftol * cost:
+                status = "ftol"
+                break
         step = x_new - x
         if np.linalg.norm(step) < xtol * (xtol + np.linalg.norm(x)):
             status = "xtol"
