@@ -71,7 +71,7 @@ def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
     rng = np.random.default_rng(100 + list(POSES).index(name))
     start = far_start(variant, a, rng)
     assert joint_error(variant, start, a).mean() > 15.0  # really far
-    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5),
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, rigid_iter=5),
                     model_samples=samples, viewpoint=(0, 0, 0))
     err = joint_error(variant, res.params_full, a)
     assert err.mean() < 2.0, (name, err.mean(), err.max())
@@ -87,7 +87,8 @@ def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
 def test_edt_distance_map_also_recovers(variant, scenes):
     a, cloud, samples = scenes["open"]
     start = far_start(variant, a, np.random.default_rng(7))
-    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, e2_mode="edt"),
+    res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, rigid_iter=5,
+                                                          e2_mode="edt"),
                     model_samples=samples)
     assert joint_error(variant, res.params_full, a).mean() < 2.0
 
@@ -154,3 +155,13 @@ def test_bad_settings_are_refused(bad):
 def test_empty_cloud_is_refused(variant):
     with pytest.raises(ValueError, match="empty"):
         fit_frame(variant, np.zeros((0, 3)), variant.model.zero_pose((0, 0, 400)))
+
+
+def test_e1_alone_reports_no_e2(variant, scenes):
+    a, cloud, _ = scenes["open"]
+    start = a.copy()
+    start[:3] += [3.0, -2.0, 4.0]
+    res = fit_frame(variant, cloud, start, FitSettings(K=1.0))
+    assert np.isnan(res.e2) and res.n_model_points == 0
+    assert res.energy == pytest.approx(res.e1)
+    assert joint_error(variant, res.params_full, a).mean() < 1.5
