@@ -113,17 +113,26 @@ def segment_hand(points, colors=None, viewpoint=(0.0, 0.0, 0.0), skin=None,
         return Segmentation(empty, empty, used_colour, np.array([1.0, 0, 0]), False)
     labels, n_lab = _components(points[idx], voxel_mm)
     vp = np.asarray(viewpoint, dtype=float)
-    best, best_depth = None, np.inf
     counts = np.bincount(labels, minlength=n_lab)
+    cands = []
     for lab in np.flatnonzero(counts >= min(min_points, max(10, len(idx) // 20))):
         sel = idx[labels == lab]
         _, _, std = _principal_axes(points[sel])
-        # a hand (with some forearm) is neither a speck nor a wall
-        if std[0] > hand_length * 1.5 or std[0] < hand_length * 0.05:
+        # a hand (with some forearm) is neither a speck nor a wall: a uniform
+        # bar of length l has std l / sqrt(12), so 0.8 L admits the hand and
+        # some 30 cm of forearm, 0.5 L across admits a spread hand
+        if not (0.12 * hand_length <= std[0] <= 0.8 * hand_length
+                and 0.05 * hand_length <= std[1] <= 0.5 * hand_length):
             continue
         depth = np.median(np.linalg.norm(points[sel] - vp, axis=1))
-        if depth < best_depth:
-            best, best_depth = sel, depth
+        cands.append((len(sel), depth, sel))
+    best, best_depth = None, np.inf
+    if cands:
+        # of the clusters holding a hand's worth of points, the nearest
+        big = max(c[0] for c in cands)
+        for count, depth, sel in cands:
+            if count >= 0.25 * big and depth < best_depth:
+                best, best_depth = sel, depth
     if best is None:  # nothing hand-like: the largest cluster
         best = idx[labels == np.argmax(counts)]
     cluster = np.zeros(n, dtype=bool)

@@ -40,9 +40,10 @@ from handtrack.progress import Progress
 POSES_EXTRA = ("energy", "iterations", "time_ms", "confidence", "status", "points")
 
 
-def _viewpoint(seq):
-    """The camera centre the hand is seen from: the first camera's, else the sequence's viewpoint."""
-    if seq.cameras:
+def _viewpoint(seq, source):
+    """Where the hand is seen from: the first camera's centre for images, else the
+    sequence's viewpoint (the depth sensor's)."""
+    if source == "images" or (seq.cameras and seq.viewpoint.is_default()):
         return next(iter(seq.cameras.values())).center
     return np.asarray(seq.viewpoint.position, dtype=float)
 
@@ -150,8 +151,8 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
         from handtrack.cloud.skin import read_skin
 
         skin = read_skin(seq.skin)
-    tracker = Tracker(hand, settings, viewpoint=_viewpoint(seq), skin=skin)
     src, frames = open_frames(seq, source, stereo_method)
+    tracker = Tracker(hand, settings, viewpoint=_viewpoint(seq, src), skin=skin)
     outputs: list[tuple[int, FrameOutput]] = []
     recon_ms: list[float] = []
     t_start = time.perf_counter()
