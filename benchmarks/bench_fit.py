@@ -147,8 +147,8 @@ def main():
     n_sp = min(n, 6 if args.quick else 10)
     print(f"2. ours vs scipy.optimize.least_squares(method='lm', 2-point FD Jacobian), "
           f"{n_sp} frames, same objective and start per frame")
-    print(line(["frame", "ours ms", "scipy ms", "ratio", "E ours", "E scipy", "dE %"],
-               [5, 8, 9, 7, 8, 8, 7]))
+    print(line(["frame", "ours ms", "evals", "scipy ms", "evals", "ratio", "E ours", "E scipy",
+                "dE %"], [5, 8, 5, 9, 5, 7, 8, 8, 7]))
     starts = [poses[0]] + [r.params_full for r in res[:-1]]
     ratios, dEs, t_ours, t_sp = [], [], [], []
     for k in range(n_sp):
@@ -170,11 +170,13 @@ def main():
         dEs.append(dE)
         t_ours.append(tc_o)
         t_sp.append(tc_s)
-        print(line([k, f"{tc_o:.2f}", f"{tc_s:.0f}", f"{tc_s / tc_o:.0f}x",
-                    f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"],
-                   [5, 8, 9, 7, 8, 8, 7]))
+        print(line([k, f"{tc_o:.2f}", r_ours.n_eval, f"{tc_s:.0f}", r_sp.nfev,
+                    f"{tc_s / tc_o:.0f}x", f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"],
+                   [5, 8, 5, 9, 5, 7, 8, 8, 7]))
     print(f"   median speed-up {np.median(t_sp) / np.median(t_ours):.0f}x (bar >= 100x); "
-          f"energy within {max(abs(d) for d in dEs):.2f} % of scipy's (bar 1 %)\n")
+          f"energy within {max(abs(d) for d in dEs):.2f} % of scipy's (bar 1 %)")
+    print("   (scipy's evals: its iterations; each also costs n_free + 1 residual calls "
+          "for the FD Jacobian)\n")
 
     # 3. against the number of points
     print("3. ms/frame (CPU, median) against the number of cloud points, 26 DOF")

@@ -130,7 +130,7 @@ def levenberg_marquardt(
         Cap on the number of trial steps (linear solves + evaluations).
     ftol : float
         Stop when an accepted step decreases the cost by less than
-        ``ftol * cost``.
+        ``ftol * cost`` (see ``predicted_stop``).
     xtol : float
         Stop when ``|step| < xtol * (xtol + |x|)``.
     gtol : float
@@ -141,11 +141,13 @@ def levenberg_marquardt(
     max_damping : float
         Give up (status ``'stalled'``) when ``lambda`` exceeds this.
     predicted_stop : bool
-        Also stop (status ``'ftol'``), without evaluating ``fun`` again, when
-        after an accepted step even the undamped Gauss-Newton step predicts a
-        decrease below ``ftol * cost`` (the Newton decrement over the
-        coordinates free to move): it saves the last evaluation that would
-        only confirm convergence.
+        Decide ``ftol`` on the prediction instead: stop (status ``'ftol'``),
+        without evaluating ``fun`` again, when after an accepted step even the
+        undamped Gauss-Newton step predicts a decrease below ``ftol * cost``
+        (the Newton decrement over the coordinates free to move). It saves the
+        evaluation that would only confirm convergence, and does not stop
+        after a short damped step that decreased the cost little far from the
+        minimum.
 
     Returns
     -------
@@ -208,7 +210,9 @@ def levenberg_marquardt(
             need_system = True
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
             nu = 2.0
-            if actual < ftol * cost_old:
+            # a short (damped) step can decrease the cost little far from the minimum:
+            # with predicted_stop the Newton decrement decides, at the next iteration
+            if not predicted_stop and actual < ftol * cost_old:
                 status = "ftol"
                 break
         else:
