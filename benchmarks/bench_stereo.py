@@ -79,6 +79,7 @@ def bench_pipeline(runs: int):
 
     left, right, raw_l, raw_r, surface = make_frame()
     t_rect, pair = median_ms(lambda: rectify_pair(left, right), 3)
+    rectify_raw(pair, raw_l, raw_r)
     depth = (400.0, 700.0)
     print(f"synthetic 640x480 RGGB pair, baseline {pair.baseline_mm:.0f} mm, rectified f "
           f"{pair.focal_px:.0f} px, depths {depth[0]:.0f}-{depth[1]:.0f} mm; "
@@ -88,52 +89,67 @@ def bench_pipeline(runs: int):
                 ("sgbm-3way", "sgbm", {"mode": "3way"}, DEFAULT_DEMOSAIC),
                 ("ncc+bilin", "ncc", {}, "opencv_bilinear"),
                 ("3way+bilin", "sgbm", {"mode": "3way"}, "opencv_bilinear")]
-    rows = []
-    for name, method, opts, dm in backends:
+
+    def stages(method, opts, dm, lo, num):
+        """Times (ms) of the stages, then of the whole frame, and the counts."""
+        t = [time.perf_counter()]
+        rgb, gl, gr = rectify_raw(pair, raw_l, raw_r, dm)
+        t.append(time.perf_counter())
+        disp = compute_disparity(gl, gr, lo, num, method=method, **opts)
+        t.append(time.perf_counter())
+        P, C = disparity_to_cloud(disp, pair, rgb)
+        t.append(time.perf_counter())
+        keep = DEFAULT_SKIN(C)
+        keep[keep] = within_distance(P[keep], surface, 100.0)
+        voxel_subsample(P[keep], target_count=2000)
+        t.append(time.perf_counter())
+        # the whole frame as a user runs it: the skin test before triangulating
+        P2, _ = pair_to_cloud(raw_l, raw_r, left, right, method=method, min_disp=lo,
+                              num_disp=num, colour_filter=DEFAULT_SKIN, pair=pair,
+                              disparity_options=opts, demosaic_method=dm)
+        near = within_distance(P2, surface, 100.0)
+        final = voxel_subsample(P2[near], target_count=2000)
+        t.append(time.perf_counter())
+        ms = list(np.diff(t) * 1e3)
+        return ms, (len(P), int(keep.sum()), len(final))
+
+    ranges = []
+    for _, method, opts, dm in backends:
         lo, num = disparity_range(pair, depth, 16 if method == "sgbm" else 1)
-        # warm up (numba's first call loads the compiled code)
-        compute_disparity(np.zeros((480, 640), np.uint8), np.zeros((480, 640), np.uint8),
-                          lo, num, method=method, **opts)
-        t1, (rgb, gl, gr) = median_ms(lambda: rectify_raw(pair, raw_l, raw_r, dm), runs)  # noqa: B023
-        t2, disp = median_ms(lambda: compute_disparity(gl, gr, lo, num,  # noqa: B023
-                                                       method=method, **opts), runs)  # noqa: B023
-        t3, (P, C) = median_ms(lambda: disparity_to_cloud(disp, pair, rgb), runs)  # noqa: B023
-
-        def filt(P=P, C=C):
-            keep = DEFAULT_SKIN(C)
-            keep[keep] = within_distance(P[keep], surface, 100.0)
-            idx = voxel_subsample(P[keep], target_count=2000)
-            return np.nonzero(keep)[0][idx], keep.sum()
-
-        t4, (kept, n_skin) = median_ms(filt, runs)
-
-        def total(lo=lo, num=num, method=method, opts=opts, dm=dm):
-            P, C = pair_to_cloud(raw_l, raw_r, left, right, method=method, min_disp=lo,
-                                 num_disp=num, colour_filter=DEFAULT_SKIN, pair=pair,
-                                 disparity_options=opts, demosaic_method=dm)
-            keep = within_distance(P, surface, 100.0)
-            return P[keep][voxel_subsample(P[keep], target_count=2000)]
-
-        t5, final = median_ms(total, runs)
-        rows.append((name, num, t1, t2, t3, t4, t5, len(P), int(n_skin), len(final)))
+        ranges.append((lo, num))
+        stages(method, opts, dm, lo, num)  # warm up (numba loads its compiled code)
+    # backends interleaved run by run, so that a busy moment of the shared machine
+    # does not fall on one backend only
+    times = [[] for _ in backends]
+    counts = [None] * len(backends)
+    for _ in range(runs):
+        for i, (_, method, opts, dm) in enumerate(backends):
+            ms, counts[i] = stages(method, opts, dm, *ranges[i])
+            times[i].append(ms)
     import numba
 
-    print(f"\nmedian of {runs} runs (ms); numba threads {numba.get_num_threads()}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    print(f"\nmedian of {runs} runs (ms), backends interleaved; numba threads "
+          f"{numba.get_num_threads()}, {os.cpu_count()} CPUs, load average "
+          f"{os.getloadavg()[0]:.1f}")
     print(f"demosaic: {DEFAULT_DEMOSAIC} unless '+bilin' (OpenCV's bilinear)")
     hdr = (f"{'backend':<10} {'disp':>4} {'demosaic+remap':>14} {'disparity':>9} "
-           f"{'triangulate':>11} {'filter':>6} {'total':>6} {'points':>7} {'skin+near':>9} "
-           f"{'kept':>5}")
+           f"{'triangulate':>11} {'filter':>6} {'total':>6} {'best':>5} {'points':>7} "
+           f"{'skin+near':>9} {'kept':>5}")
     print(hdr)
     print("-" * len(hdr))
-    for name, num, t1, t2, t3, t4, t5, n, ns, nk in rows:
-        print(f"{name:<10} {num:>4} {t1:>14.1f} {t2:>9.1f} {t3:>11.1f} {t4:>6.1f} {t5:>6.1f} "
-              f"{n:>7} {ns:>9} {nk:>5}")
-    best = min(rows, key=lambda r: r[6])
-    print(f"fastest: {best[0]} {best[6]:.1f} ms per frame (bar: 33 ms); "
-          f"ncc / fastest total = {rows[0][6] / best[6]:.2f}")
-    print("  total = pair_to_cloud with the skin filter, then distance filter and subsampling "
-          "to 2000 points")
+    totals = []
+    for (name, *_), (_, num), ts, (n, ns, nk) in zip(backends, ranges, times, counts,
+                                                      strict=True):
+        ts = np.array(ts)
+        med = np.median(ts, axis=0)
+        totals.append(med[4])
+        print(f"{name:<10} {num:>4} {med[0]:>14.1f} {med[1]:>9.1f} {med[2]:>11.1f} "
+              f"{med[3]:>6.1f} {med[4]:>6.1f} {ts[:, 4].min():>5.1f} {n:>7} {ns:>9} {nk:>5}")
+    k = int(np.argmin(totals))
+    print(f"fastest: {backends[k][0]} {totals[k]:.1f} ms per frame (bar: 33 ms); "
+          f"ncc / fastest = {totals[0] / totals[k]:.2f}")
+    print("  total = pair_to_cloud with the skin filter, then the distance filter and "
+          "subsampling to 2000 points (best: its fastest run)")
     print("  filter = skin ellipse + within 100 mm of the previous hand + voxel subsample")
 
 

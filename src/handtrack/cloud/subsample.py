@@ -5,7 +5,8 @@ order to have a more uniform repartition of the points": dense patches (close
 to a camera, or seen by several pairs) then weigh no more in the fit than
 sparse ones. :func:`voxel_subsample` keeps at most ``per_voxel`` random points
 in each cubic voxel and, given a target number of points instead of a voxel
-size, finds the voxel size by bisection.
+size, finds the voxel size by a safeguarded bisection (regula falsi on the
+logarithms of size and count).
 """
 
 from __future__ import annotations
@@ -79,8 +80,8 @@ def voxel_count(points, voxel_mm: float, per_voxel: int = 1) -> int:
 
 
 def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | None = None,
-                    per_voxel: int = 1, rng=0, max_iter: int = 40,
-                    return_voxel: bool = False):
+                    per_voxel: int = 1, rng=0, tolerance: float = 0.01,
+                    max_iter: int = 40, return_voxel: bool = False):
     """Keep at most ``per_voxel`` random points in each voxel.
 
     Parameters
@@ -97,8 +98,11 @@ def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | N
     rng : int, numpy Generator or None
         Which points of a voxel are kept is random; the default seed makes it
         reproducible.
+    tolerance : float
+        With ``target_count``: stop once the count is within this fraction of
+        the target.
     max_iter : int
-        Bisection steps at most.
+        Search steps at most.
     return_voxel : bool
         Also return the voxel size used.
 
@@ -112,8 +116,9 @@ def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | N
     Notes
     -----
     Voxels are cubes aligned on the cloud's lowest corner. The number kept
-    falls, by steps, as the voxel grows; the bisection keeps the size whose
-    count is nearest the target (within 0.5% it stops).
+    falls, by steps, as the voxel grows; the search (regula falsi on the
+    logarithms, a few O(N) counts) keeps the size whose count is nearest the
+    target.
     """
     pts = _prepare(points)
     n = len(pts)
@@ -140,33 +145,49 @@ def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | N
         if n == 0 or target >= n:
             idx = np.arange(n, dtype=np.int64)
             return (idx, 0.0) if return_voxel else idx
-        extent = float(np.max(pts.max(axis=0) - origin))
-        hi = max(extent, 1e-9) * 1.001 + 1e-9  # one voxel: min(n, per_voxel) points
-        c_hi = kept(hi)
-        best_v, best_err = hi, abs(c_hi - target)
-        lo = hi
-        c_lo = c_hi
-        for _ in range(60):  # shrink until enough points survive
+        extent = max(float(np.max(pts.max(axis=0) - origin)), 1e-9)
+        tol = max(1, int(tolerance * target))
+        best = [extent, np.inf]
+
+        def count(v):
+            c = kept(v)
+            if abs(c - target) < best[1]:
+                best[0], best[1] = v, abs(c - target)
+            return c
+
+        # bracket the target: kept(lo) >= target >= kept(hi), starting from the
+        # size at which a surface-like cloud would keep about the target
+        v = extent / np.sqrt(max(target / per_voxel, 1.0))
+        c = count(v)
+        lo = hi = v
+        c_lo = c_hi = c
+        for _ in range(60):
             if c_lo >= target:
                 break
             lo *= 0.5
-            c_lo = kept(lo)
-            if abs(c_lo - target) < best_err:
-                best_v, best_err = lo, abs(c_lo - target)
-        if c_lo >= target and c_hi <= target:
-            tol = max(1, int(0.005 * target))
+            c_lo = count(lo)
+        for _ in range(60):
+            if c_hi <= target or hi > 2 * extent:
+                break
+            hi *= 2.0
+            c_hi = count(hi)
+        if c_lo >= target >= c_hi:
+            # regula falsi on log(count) against log(size), kept inside the bracket
             for _ in range(int(max_iter)):
-                if best_err <= tol:
+                if best[1] <= tol or hi / lo < 1.0 + 1e-9:
                     break
-                mid = np.sqrt(lo * hi)
-                c = kept(mid)
-                if abs(c - target) < best_err:
-                    best_v, best_err = mid, abs(c - target)
-                if c >= target:
-                    lo = mid
+                if c_lo > target > c_hi > 0:
+                    f = (np.log(c_lo) - np.log(target)) / (np.log(c_lo) - np.log(c_hi))
+                    f = min(max(f, 0.1), 0.9)
                 else:
-                    hi = mid
-        v = best_v
+                    f = 0.5
+                mid = float(np.exp(np.log(lo) + f * (np.log(hi) - np.log(lo))))
+                c = count(mid)
+                if c >= target:
+                    lo, c_lo = mid, c
+                else:
+                    hi, c_hi = mid, c
+        v = best[0]
     mark = np.zeros(n, np.bool_)
     _keep_per_voxel(pts, order, origin, 1.0 / v, int(per_voxel), mark)
     idx = np.sort(order[mark])
