@@ -89,7 +89,7 @@ def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | N
     points : ndarray, shape (N, 3)
         The cloud (mm).
     target_count : int, optional
-        Number of points wanted: the voxel size is found by bisection so that
+        Number of points wanted: the voxel size is searched for so that
         the number kept is as close to it as the cloud allows.
     voxel_mm : float, optional
         Voxel side (mm); give this or ``target_count``.
