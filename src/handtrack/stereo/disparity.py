@@ -12,7 +12,8 @@ rejected.
 :func:`disparity_ncc` is that method, in numba. Window sums use running
 (box-filter) sums, so the cost per pixel and disparity does not depend on the
 window size; disparities are scanned in the inner loop of each row and the
-NCC curve is followed as it streams by, so no cost volume is stored.
+NCC curve is followed as it streams by, so no cost volume is stored; bands of
+rows are matched in parallel threads (the kernels release the GIL).
 :func:`disparity_sgbm` wraps OpenCV's semi-global matcher with the same
 conventions. Both return float32 disparities with NaN where nothing was kept;
 the disparity ``d`` of left pixel ``(x, y)`` matches right pixel
@@ -21,10 +22,12 @@ the disparity ``d`` of left pixel ``(x, y)`` matches right pixel
 
 from __future__ import annotations
 
+import os
+import threading
+
 import cv2
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = ["disparity_ncc", "disparity_sgbm", "compute_disparity", "remove_speckles",
            "METHODS"]
@@ -35,7 +38,7 @@ _INVALID = np.float32(-2.0)  # below any NCC value
 _NO_MATCH = np.int32(-(2 ** 31) + 1)  # no disparity (disparities may be negative)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _window_stats(img, r):
     """Window sum and 1/sqrt(n * sum(x^2) - sum(x)^2) of every (2r+1)^2 window.
 
@@ -76,7 +79,7 @@ def _window_stats(img, r):
     return s, inv
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _ncc_rows(L, R, SL, IL, SR, IR, y0, y1, min_disp, num_disp, r, max_inv, min_ncc,
               peak_ratio, lr_tol, out):
     """NCC matching of rows y0 .. y1 - 1 (all with r <= y < h - r) into ``out``.
@@ -225,23 +228,49 @@ def _ncc_rows(L, R, SL, IL, SR, IR, y0, y1, min_disp, num_disp, r, max_inv, min_
             out[y, x] = res
 
 
-@njit(cache=True, parallel=True)
-def _ncc_parallel(L, R, min_disp, num_disp, r, max_inv, min_ncc, peak_ratio, lr_tol, nblocks):
+def _ncc_threaded(L, R, min_disp, num_disp, r, max_inv, min_ncc, peak_ratio, lr_tol,
+                  threads):
+    """Run the row matcher on ``threads`` bands of rows, each in its own thread.
+
+    The numba kernels release the GIL. Plain threads that end with the call,
+    rather than numba's parallel loops, whose OpenMP workers keep spinning
+    after a loop and slow whatever runs next on a small machine.
+    """
     h, w = L.shape
     out = np.full((h, w), np.nan, np.float32)
-    SL, IL = _window_stats(L, r)
-    SR, IR = _window_stats(R, r)
-    ylo = r
-    yhi = h - r
+    ylo, yhi = r, h - r
     if yhi <= ylo:
         return out
-    step = (yhi - ylo + nblocks - 1) // nblocks
-    for b in prange(nblocks):
-        y0 = ylo + b * step
-        y1 = min(yhi, y0 + step)
-        if y0 < y1:
-            _ncc_rows(L, R, SL, IL, SR, IR, y0, y1, min_disp, num_disp, r, max_inv, min_ncc,
-                      peak_ratio, lr_tol, out)
+    stats = [None, None]
+
+    def stat(i, img):
+        stats[i] = _window_stats(img, r)
+
+    if threads > 1:
+        ts = [threading.Thread(target=stat, args=(i, img)) for i, img in enumerate((L, R))]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+    else:
+        stat(0, L)
+        stat(1, R)
+    (SL, IL), (SR, IR) = stats
+    bands = np.linspace(ylo, yhi, max(1, min(threads, yhi - ylo)) + 1).round().astype(int)
+
+    def band(y0, y1):
+        _ncc_rows(L, R, SL, IL, SR, IR, int(y0), int(y1), min_disp, num_disp, r, max_inv,
+                  min_ncc, peak_ratio, lr_tol, out)
+
+    if len(bands) > 2:
+        ts = [threading.Thread(target=band, args=(bands[i], bands[i + 1]))
+              for i in range(len(bands) - 1)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+    else:
+        band(ylo, yhi)
     return out
 
 
@@ -308,7 +337,7 @@ def disparity_ncc(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int =
         (disparity steps <= ``speckle_diff`` inside a blob) are rejected as
         isolated mismatches (0 disables).
     threads : int, optional
-        numba threads; default numba's setting.
+        Threads (bands of rows matched at once); default the number of CPUs.
 
     Returns
     -------
@@ -332,18 +361,9 @@ def disparity_ncc(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int =
     # keep the int32 column sums exact
     if window * 255 * 255 >= 2 ** 31:
         raise ValueError("window too large")
-    h = L.shape[0]
-    nt = numba.get_num_threads() if threads is None else int(threads)
-    nblocks = max(1, min(4 * nt, (h - 2 * r) // 32))
-    old = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(nt)
-    try:
-        disp = _ncc_parallel(L, R, int(min_disp), int(num_disp), r, max_inv, float(min_ncc),
-                             float(peak_ratio), int(lr_tol), nblocks)
-    finally:
-        if threads is not None:
-            numba.set_num_threads(old)
+    nt = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
+    disp = _ncc_threaded(L, R, int(min_disp), int(num_disp), r, max_inv, float(min_ncc),
+                         float(peak_ratio), int(lr_tol), nt)
     if speckle_size > 0:
         disp = remove_speckles(disp, speckle_size, speckle_diff)
     return disp
