@@ -126,11 +126,8 @@ def bench_pipeline(runs: int):
         for i, (_, method, opts, dm) in enumerate(backends):
             ms, counts[i] = stages(method, opts, dm, *ranges[i])
             times[i].append(ms)
-    import numba
-
-    print(f"\nmedian of {runs} runs (ms), backends interleaved; numba threads "
-          f"{numba.get_num_threads()}, {os.cpu_count()} CPUs, load average "
-          f"{os.getloadavg()[0]:.1f}")
+    print(f"\nmedian of {runs} runs (ms), backends interleaved; {os.cpu_count()} CPUs "
+          f"(NCC and OpenCV use them all), load average {os.getloadavg()[0]:.1f}")
     print(f"demosaic: {DEFAULT_DEMOSAIC} unless '+bilin' (OpenCV's bilinear)")
     hdr = (f"{'backend':<10} {'disp':>4} {'demosaic+remap':>14} {'disparity':>9} "
            f"{'triangulate':>11} {'filter':>6} {'total':>6} {'best':>5} {'points':>7} "
