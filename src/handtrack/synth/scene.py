@@ -261,6 +261,7 @@ class Wall:
         alb = cv2.remap(self.texture, u.reshape(rows, cols), v.reshape(rows, cols),
                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         alb = alb.reshape(-1, 3)[:N]
+        self.normal = np.array([0.0, 0.0, -1.0])
         ld = np.asarray(LIGHT_DIR, float)
         lam = max(0.0, float(-ld[2] / np.linalg.norm(ld)))  # the wall's normal is -z
         rgb = alb * np.float32(AMBIENT + (1.0 - AMBIENT) * lam)
@@ -359,24 +360,47 @@ class Scene:
                                  self.xf, self.poly, self.poly_n, self.palm_r, self.palm_z0,
                                  self.sleeve)
 
-    def trace(self, origin, dirs, eps_rel: float, tiles=None, max_steps: int = 160
-              ) -> np.ndarray:
-        """Trace rays from ``origin`` (3,) along ``dirs`` (N, 3).
+    def trace(self, origin, dirs, eps_rel: float, tiles=None, background=None,
+              max_steps: int = 160):
+        """Trace rays from ``origin`` (3,) along unit ``dirs`` (N, 3).
 
-        ``tiles`` (from :func:`make_tiles`) groups the rays of an image for
-        culling; without it every primitive is tested for every ray. Returns
-        the (N, 9) table of :func:`handtrack.synth.trace.trace_rays`.
+        Parameters
+        ----------
+        origin : (3,)
+        dirs : ndarray, shape (N, 3)
+        eps_rel : float
+            Hit tolerance as a fraction of the distance (about a third of a
+            pixel's angle).
+        tiles : tuple, optional
+            From :func:`make_tiles`: groups the rays of an image for culling;
+            without it every primitive is tested for every ray.
+        background : (t, rgb, normal), optional
+            What each ray sees behind the hand (:meth:`Wall.see` and the
+            wall's normal); default nothing.
+        max_steps : int
+
+        Returns
+        -------
+        geo, rgb : ndarray
+            See :func:`handtrack.synth.trace.trace_rays`.
         """
         o = np.asarray(origin, float).reshape(3)
         d = np.ascontiguousarray(np.asarray(dirs, float).reshape(-1, 3))
         if tiles is None:
             tiles = (np.arange(len(d)), np.array([0, len(d)]), np.array([[0.0, 0.0, 1.0]]),
                      np.array([np.pi]))
+        if background is None:
+            background = (np.full(len(d), np.inf), np.zeros((len(d), 3), np.float32),
+                          np.zeros(3))
         order, start, tdir, thalf = tiles
+        bg_t, bg_rgb, bg_n = background
         return K.trace_rays(o, d, order.astype(np.int64), start.astype(np.int64),
                             np.ascontiguousarray(tdir, float), np.asarray(thalf, float),
                             self.caps, self.cap_group, self.group_k, self.chain_k, self.xf,
                             self.cap_bone, self.poly, self.poly_n, self.palm_r, self.palm_z0,
                             self.sleeve, self.bounds, np.asarray(SKIN_RGB, float),
                             np.asarray(SLEEVE_RGB, float), self.light, AMBIENT, self.seed,
-                            float(eps_rel), int(max_steps))
+                            float(eps_rel), int(max_steps),
+                            np.ascontiguousarray(bg_t, float),
+                            np.ascontiguousarray(bg_rgb, np.float32),
+                            np.asarray(bg_n, float).reshape(3))

@@ -134,7 +134,10 @@ def palm_distance(px, py, pz, xf, poly, poly_n, palm_r, palm_z0):
     return math.sqrt(d2 + lz * lz) - palm_r
 
 
-@njit(cache=True, fastmath=True, inline="always")
+# Inlining (numba's ``inline="always"``): the small primitives are inlined;
+# scene_distance is not (inlining it into the tracing loop halves the run time
+# but triples numba's compile time, ~20 s on a loaded 2-core machine).
+@njit(cache=True, fastmath=True)
 def scene_distance(px, py, pz, ids, n, caps, cap_group, group_k, chain_k, xf, poly, poly_n,
                    palm_r, palm_z0, sleeve):
     """Distances to the hand and to the sleeve at a point, and the closest hand part.
@@ -387,10 +390,57 @@ def _tile_candidates(ox, oy, oz, tx, ty, tz, thalf, bounds, cand):
 
 
 @njit(cache=True, fastmath=True)
+def _gradient(px, py, pz, hand, ids, n, caps, cap_group, group_k, chain_k, xf, poly, poly_n,
+              palm_r, palm_z0, sleeve):
+    """Gradient direction of the hand's (or the sleeve's) distance at a point.
+
+    The tetrahedral difference (four evaluations, step 0.02 mm).
+    """
+    h = 0.02
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for v in range(4):
+        sx = 1.0 if v == 0 or v == 3 else -1.0
+        sy = 1.0 if v == 2 or v == 3 else -1.0
+        sz = 1.0 if v == 1 or v == 3 else -1.0
+        dh, ds, _ = scene_distance(px + h * sx, py + h * sy, pz + h * sz, ids, n, caps,
+                                   cap_group, group_k, chain_k, xf, poly, poly_n, palm_r,
+                                   palm_z0, sleeve)
+        val = dh if hand else ds
+        gx += sx * val
+        gy += sy * val
+        gz += sz * val
+    return gx, gy, gz
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _background(r, bg_t, bg_rgb, bg_n, geo, rgb, steps):
+    """Ray ``r`` misses the hand and the sleeve: it sees the background."""
+    t = bg_t[r]
+    geo[r, 0] = t
+    geo[r, 5] = steps
+    if math.isinf(t):
+        geo[r, 1] = MAT_NONE
+        for q in range(2, 5):
+            geo[r, q] = 0.0
+        for ch in range(3):
+            rgb[r, ch] = 0.0
+        return
+    geo[r, 1] = MAT_WALL
+    for q in range(3):
+        geo[r, 2 + q] = bg_n[q]
+    for ch in range(3):
+        rgb[r, ch] = bg_rgb[r, ch]
+
+
+@njit(cache=True, fastmath=True)
 def _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, caps, cap_group,
                 group_k, chain_k, xf, cap_bone, poly, poly_n, palm_r, palm_z0, sleeve, bounds,
-                skin, sleeve_rgb, light, ambient, seed, eps_rel, max_steps, out):
-    """Trace the rays of tile ``k`` into the rows of ``out`` (see :func:`trace_rays`).
+                skin, sleeve_rgb, light, ambient, seed, eps_rel, max_steps, bg_t, bg_rgb,
+                bg_n, geo, rgb):
+    """Trace the rays of tile ``k`` into the rows of ``geo`` and ``rgb`` (see
+    :func:`trace_rays`).
 
     The tile's candidates are the primitives whose bounding capsule may meet
     its cone of rays; each ray then keeps those its line crosses, with the
@@ -403,15 +453,12 @@ def _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, cap
     ids = np.empty(NP, dtype=np.int64)
     cand = np.empty(NP, dtype=np.int64)
     alb = np.empty(3)
-    gbuf = np.empty(3)
     n_cand = _tile_candidates(ox, oy, oz, tile_dir[k, 0], tile_dir[k, 1], tile_dir[k, 2],
                               tile_half[k], bounds, cand)
     for i in range(tile_start[k], tile_start[k + 1]):
         r = order[i]
         if n_cand == 0:
-            out[r, 0] = math.inf
-            for q in range(1, 9):
-                out[r, q] = 0.0
+            _background(r, bg_t, bg_rgb, bg_n, geo, rgb, 0)
             continue
         dx = dirs[r, 0]
         dy = dirs[r, 1]
@@ -482,33 +529,22 @@ def _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, cap
                 if span[q, 0] <= t_hit + 0.1 and t_hit - 0.1 <= span[q, 1]:
                     act[na] = ids[q]
                     na += 1
-        out[r, 0] = t_hit
-        out[r, 1] = mat
-        out[r, 8] = steps
         if mat == MAT_NONE:
-            for q in range(2, 8):
-                out[r, q] = 0.0
+            _background(r, bg_t, bg_rgb, bg_n, geo, rgb, steps)
             continue
+        geo[r, 0] = t_hit
+        geo[r, 1] = mat
+        geo[r, 5] = steps
         px = ox + t_hit * dx
         py = oy + t_hit * dy
         pz = oz + t_hit * dz
-        # outward normal: central differences of the hit material's distance
-        h = 0.02
-        g = gbuf
-        for axis in range(3):
-            ex = h if axis == 0 else 0.0
-            ey = h if axis == 1 else 0.0
-            ez = h if axis == 2 else 0.0
-            ah, as_, _ = scene_distance(px + ex, py + ey, pz + ez, act, na, caps, cap_group,
-                                        group_k, chain_k, xf, poly, poly_n, palm_r, palm_z0, sleeve)
-            bh, bs, _ = scene_distance(px - ex, py - ey, pz - ez, act, na, caps, cap_group,
-                                       group_k, chain_k, xf, poly, poly_n, palm_r, palm_z0, sleeve)
-            g[axis] = (ah - bh) if mat == MAT_HAND else (as_ - bs)
-        gn = math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+        gx, gy, gz = _gradient(px, py, pz, mat == MAT_HAND, act, na, caps, cap_group,
+                               group_k, chain_k, xf, poly, poly_n, palm_r, palm_z0, sleeve)
+        gn = math.sqrt(gx * gx + gy * gy + gz * gz)
         if gn > 0.0:
-            nx = g[0] / gn
-            ny = g[1] / gn
-            nz = g[2] / gn
+            nx = gx / gn
+            ny = gy / gn
+            nz = gz / gn
         else:
             nx = -dx
             ny = -dy
@@ -531,18 +567,18 @@ def _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, cap
         if lam < 0.0:
             lam = 0.0
         shade = ambient + (1.0 - ambient) * lam
-        out[r, 2] = nx
-        out[r, 3] = ny
-        out[r, 4] = nz
+        geo[r, 2] = nx
+        geo[r, 3] = ny
+        geo[r, 4] = nz
         for ch in range(3):
-            out[r, 5 + ch] = alb[ch] * shade
+            rgb[r, ch] = alb[ch] * shade
 
 
 @njit(cache=True, fastmath=True, parallel=True)
 def trace_rays(origin, dirs, order, tile_start, tile_dir, tile_half, caps, cap_group,
                group_k, chain_k, xf, cap_bone, poly, poly_n, palm_r, palm_z0, sleeve, bounds,
-               skin, sleeve_rgb, light, ambient, seed, eps_rel, max_steps):
-    """Trace rays from one origin to the hand and the sleeve, tile by tile.
+               skin, sleeve_rgb, light, ambient, seed, eps_rel, max_steps, bg_t, bg_rgb, bg_n):
+    """Trace rays from one origin through the scene, tile by tile.
 
     Parameters
     ----------
@@ -567,16 +603,25 @@ def trace_rays(origin, dirs, order, tile_start, tile_dir, tile_half, caps, cap_g
         of the pixel footprint).
     max_steps : int
         Sphere-tracing steps at most.
+    bg_t : ndarray, shape (N,)
+        What each ray sees behind the hand: its distance (mm, inf for
+        nothing)...
+    bg_rgb : ndarray, shape (N, 3), float32
+        ... its colour ...
+    bg_n : ndarray, shape (3,)
+        ... and its normal (the background is the wall, :data:`MAT_WALL`).
 
     Returns
     -------
-    ndarray, shape (N, 9), float32
-        Per ray (input order): ``t`` (mm along the ray; inf when it misses
-        the hand and the sleeve), material, the outward unit normal (3), the
-        shaded colour (3, linear, about 0-1) and the number of steps.
+    geo : ndarray, shape (N, 6), float32
+        Per ray (input order): ``t`` (mm along the ray), material, the
+        outward unit normal (3) and the number of sphere-tracing steps.
+    rgb : ndarray, shape (N, 3), float32
+        The shaded colour (linear, about 0-1).
     """
     N = dirs.shape[0]
-    out = np.empty((N, 9), dtype=np.float32)
+    geo = np.empty((N, 6), dtype=np.float32)
+    rgb = np.empty((N, 3), dtype=np.float32)
     T = tile_start.shape[0] - 1
     ox = origin[0]
     oy = origin[1]
@@ -585,8 +630,8 @@ def trace_rays(origin, dirs, order, tile_start, tile_dir, tile_half, caps, cap_g
         _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, caps,
                     cap_group, group_k, chain_k, xf, cap_bone, poly, poly_n, palm_r, palm_z0,
                     sleeve, bounds, skin, sleeve_rgb, light, ambient, seed, eps_rel, max_steps,
-                    out)
-    return out
+                    bg_t, bg_rgb, bg_n, geo, rgb)
+    return geo, rgb
 
 
 @njit(cache=True, fastmath=True)

@@ -12,7 +12,7 @@ import numpy as np
 
 from handtrack.camera.camera import Camera
 from handtrack.synth.scene import make_tiles
-from handtrack.synth.trace import MAT_HAND, MAT_NONE, MAT_WALL
+from handtrack.synth.trace import MAT_HAND, MAT_NONE
 
 __all__ = ["CameraView", "DepthSensor", "look_at", "make_rig", "RIG_TARGET"]
 
@@ -80,21 +80,11 @@ def make_rig(n_cameras: int = 2, image_size=(640, 480), baseline: float = 80.0,
 
 
 def _see_wall(wall, origin, dirs):
+    """The background of a fixed view: (t, rgb, normal) for :meth:`Scene.trace`."""
     if wall is None:
-        return np.full(len(dirs), np.inf), np.zeros((len(dirs), 3), np.float32)
-    return wall.see(origin, dirs)
-
-
-def _composite(out, wall_t, wall_rgb):
-    """Distances, materials and colours of hand/sleeve hits over the wall."""
-    t = out[:, 0].astype(float)
-    mat = out[:, 1].astype(np.int8)
-    rgb = np.ascontiguousarray(out[:, 5:8])
-    behind = (mat == MAT_NONE) & np.isfinite(wall_t)
-    t[behind] = wall_t[behind]
-    mat[behind] = MAT_WALL
-    rgb[behind] = wall_rgb[behind]
-    return t, mat, rgb
+        return (np.full(len(dirs), np.inf), np.zeros((len(dirs), 3), np.float32), np.zeros(3))
+    t, rgb = wall.see(origin, dirs)
+    return t, rgb, wall.normal
 
 
 def _pixel_grid(w: int, h: int) -> np.ndarray:
@@ -135,7 +125,7 @@ class CameraView:
         self.origin = cam.center
         self.tiles = make_tiles(self.dirs, (w, h))
         self.axis_cos = self.dirs @ cam.R[2]  # depth = t * axis_cos
-        self.wall_t, self.wall_rgb = _see_wall(wall, self.origin, self.dirs)
+        self.background = _see_wall(wall, self.origin, self.dirs)
         self._noise_bank = None
         self.eps_rel = 0.3 / cam.K[0, 0]
         self.gain, self.noise, self.blur = float(gain), float(noise), float(blur)
@@ -163,8 +153,8 @@ class CameraView:
             (mm), inf for nothing.
         """
         w, h = self.cam.image_size
-        out = scene.trace(self.origin, self.dirs, self.eps_rel, self.tiles)
-        t, mat, lin = _composite(out, self.wall_t, self.wall_rgb)
+        geo, lin = scene.trace(self.origin, self.dirs, self.eps_rel, self.tiles, self.background)
+        mat = geo[:, 1]
         img = lin.reshape(h, w, 3)
         if self.gain != 1.0:
             img *= np.float32(self.gain)
@@ -177,7 +167,7 @@ class CameraView:
         mask = (mat == MAT_HAND).reshape(h, w)
         if not depth:
             return rgb, mask
-        z = np.where(mat != MAT_NONE, t * self.axis_cos, np.inf)
+        z = np.where(mat != MAT_NONE, geo[:, 0] * self.axis_cos, np.inf)
         return rgb, mask, z.reshape(h, w).astype(np.float32)
 
     def _noise(self, rng: np.random.Generator) -> np.ndarray:
@@ -224,7 +214,7 @@ class DepthSensor:
         self.tiles = make_tiles(self.dirs, (w, h))
         self.axis_cos = self.dirs @ R[2]
         self.eps_rel = 0.3 / f
-        self.wall_t, self.wall_rgb = _see_wall(wall, self.position, self.dirs)
+        self.background = _see_wall(wall, self.position, self.dirs)
 
     def capture(self, scene, rng: np.random.Generator, sigma_400: float = 1.0,
                 drop: float = 0.03, holes: int = 6, grazing: float = 0.15,
@@ -256,10 +246,11 @@ class DepthSensor:
             The points before noise.
         """
         w, h = self.size
-        out = scene.trace(self.position, self.dirs, self.eps_rel, self.tiles)
-        t, mat, lin = _composite(out, self.wall_t, self.wall_rgb)
-        normals = out[:, 2:5].astype(float)
-        normals[mat == MAT_WALL] = (0.0, 0.0, -1.0)
+        geo, lin = scene.trace(self.position, self.dirs, self.eps_rel, self.tiles,
+                               self.background)
+        t = geo[:, 0].astype(float)
+        mat = geo[:, 1].astype(np.int8)
+        normals = geo[:, 2:5].astype(float)
         z = t * self.axis_cos
         cosv = -np.einsum("ij,ij->i", normals, self.dirs)
         keep = (mat != MAT_NONE) & (z < max_range) & (np.abs(cosv) >= grazing)

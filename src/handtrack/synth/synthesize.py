@@ -1,0 +1,166 @@
+"""Synthetic sequences with ground truth: ``handtrack synth``.
+
+>>> synthesize("SEQ", "count", frames=60, seed=0, images=True, clouds=True)  # doctest: +SKIP
+
+writes a sequence folder of ``shared/spec/formats.md``::
+
+    SEQ/sequence.yaml       fps 30, the cameras (images) and the depth sensor's viewpoint (clouds)
+    SEQ/hand.yaml           the hand used
+    SEQ/ground_truth.csv    the 21 true joints of every frame (mm, world frame)
+    SEQ/cam0/000000.png     raw Bayer (RGGB, one channel), one per camera and frame
+    SEQ/masks/cam0/000000.png   the hand's pixels (255) in that image
+    SEQ/clouds/000000.ply   a depth camera's coloured, noisy, holey cloud
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from handtrack.errors import InputError
+from handtrack.synth.motion import MOTIONS, make_motion
+from handtrack.synth.scene import HandShape, Scene, Wall
+from handtrack.synth.views import CameraView, DepthSensor, make_rig
+
+__all__ = ["FPS", "synthesize"]
+
+#: Frame rate written in sequence.yaml.
+FPS = 30
+#: Exposure of each camera relative to cam0 (real rigs differ a little).
+_GAINS = (1.0, 0.96, 1.03)
+
+
+def _write_png(path: Path, img: np.ndarray) -> None:
+    from handtrack.io.atomic import atomic_write_bytes
+
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:  # pragma: no cover - OpenCV cannot fail on a uint8 image
+        raise OSError(f"could not encode {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def _load_hand(hand):
+    from handtrack.io.hand_file import default_hand, read_hand
+    from handtrack.model.hand import HandMeasurements
+
+    if hand is None:
+        return default_hand()
+    if isinstance(hand, HandMeasurements):
+        return hand
+    return read_hand(hand)
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError("exists and is not a folder", out)
+    if out.is_dir() and any(out.iterdir()) and not (out / "sequence.yaml").exists():
+        raise InputError("folder is not empty and holds no sequence.yaml; refusing to write "
+                         "a sequence into it", out)
+
+
+def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
+               images: bool = True, clouds: bool = False, hand=None, n_cameras: int = 2,
+               image_size=(640, 480), masks: bool = True, cloud_size=(320, 240),
+               progress: bool | None = None) -> Path:
+    """Write a synthetic sequence with its ground truth.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The sequence folder (created; an existing sequence is overwritten).
+    motion : {'open_close', 'count', 'pinch', 'wave', 'mixed'}
+        See :func:`handtrack.synth.motion.make_motion`.
+    frames : int
+        Number of frames (>= 1), at :data:`FPS` frames per second.
+    seed : int
+        Seed of everything random (motion drift, textures, noise, holes).
+    images : bool
+        Write raw Bayer images of ``n_cameras`` cameras.
+    clouds : bool
+        Write a depth camera's point clouds.
+    hand : HandMeasurements, str or os.PathLike, optional
+        The hand (a ``hand.yaml``); default the default hand. Its shape sets
+        the synthetic hand's joints and thicknesses.
+    n_cameras : {2, 3}
+    image_size : (width, height)
+        Size of the camera images (pixels).
+    masks : bool
+        Also write ``masks/camK/NNNNNN.png``: 255 where the image sees the hand.
+    cloud_size : (width, height)
+        Resolution of the depth camera.
+    progress : bool, optional
+        Show progress on stderr; default: when stderr is a terminal.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    InputError
+        When ``hand`` is a bad file, or ``out`` is a file or a non-empty folder
+        that is not a sequence.
+    ValueError
+        For an unknown motion or a bad number (frames < 1, n_cameras not 2 or 3).
+    """
+    from handtrack.cloud.ply import write_cloud
+    from handtrack.imaging.bayer import mosaic
+    from handtrack.io.hand_file import write_hand
+    from handtrack.io.joints import write_joints
+    from handtrack.io.sequence import Viewpoint, write_sequence
+    from handtrack.model.hand_model import HandModel
+    from handtrack.progress import Progress
+
+    if motion not in MOTIONS:
+        raise ValueError(f"unknown motion {motion!r}; one of {', '.join(MOTIONS)}")
+    frames = int(frames)
+    if frames < 1:
+        raise ValueError(f"frames must be >= 1, got {frames}")
+    if n_cameras not in (2, 3):
+        raise ValueError(f"n_cameras must be 2 or 3, got {n_cameras}")
+    out = Path(out)
+    _check_out(out)
+    hand = _load_hand(hand)
+    model = HandModel.full(hand)
+    shape = HandShape.from_hand(hand)
+    poses = make_motion(motion, frames, seed=seed, model=model)
+    rng = np.random.default_rng(seed)
+    wall = Wall(seed)
+
+    cams = make_rig(n_cameras, image_size) if images else []
+    views = [CameraView(c, wall, gain=_GAINS[i]) for i, c in enumerate(cams)]
+    sensor = DepthSensor(size=cloud_size, wall=wall) if clouds else None
+
+    out.mkdir(parents=True, exist_ok=True)
+    fields = {"fps": FPS, "frames": frames, "side": hand.side, "cameras": cams,
+              "extra": {"synthetic": {"generator": "handtrack synth", "motion": motion,
+                                      "seed": int(seed)}}}
+    if sensor is not None:
+        fields["viewpoint"] = Viewpoint(sensor.position, sensor.direction)
+    write_hand(hand, out / "hand.yaml")
+
+    truth = np.empty((frames, 21, 3))
+    with Progress(frames, f"synth {motion}", enabled=progress) as bar:
+        for f in range(frames):
+            scene = Scene(shape, model, poses[f], seed=seed)
+            truth[f] = scene.joints
+            name = f"{f:06d}.png"
+            for view in views:
+                rgb, mask = view.render(scene, rng)
+                cam = view.cam
+                _write_png(out / cam.name / name, mosaic(rgb, cam.bayer))
+                if masks:
+                    _write_png(out / "masks" / cam.name / name,
+                               mask.astype(np.uint8) * np.uint8(255))
+            if sensor is not None:
+                pts, col, _, _ = sensor.capture(scene, rng)
+                write_cloud(out / "clouds" / f"{f:06d}.ply", pts, col)
+            bar.advance()
+    write_joints(out / "ground_truth.csv", np.arange(frames), truth)
+    # sequence.yaml last: a folder with it is a complete sequence
+    write_sequence(fields, out)
+    return out
+
