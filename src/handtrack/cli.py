@@ -294,6 +294,22 @@ def _imread(path, flags):
 
 @main.command()
 @click.argument("seq", type=click.Path())
+@click.option("--out", "out", required=True, type=click.Path(), help="Output sequence folder.")
+@click.option("--stereo", "stereo", type=click.Choice(["sgbm", "ncc"]), default="sgbm",
+              show_default=True, help="Disparity backend.")
+@click.option("--depth", "depth", nargs=2, type=float, default=(250.0, 1000.0),
+              show_default=True, help="Depth range searched (mm).")
+def reconstruct(seq, out, stereo, depth):
+    """Reconstruct the clouds of the sequence SEQ from its images into OUT/clouds/."""
+    from handtrack.cloud.reconstruct import reconstruct_sequence
+
+    r = reconstruct_sequence(seq, out, method=stereo, depth_range_mm=tuple(depth))
+    click.echo(f"reconstructed {r['frames_written']}/{r['frames']} frames, median "
+               f"{r['median_points']:.0f} points, {r['median_ms']:.0f} ms per frame -> {out}")
+
+
+@main.command()
+@click.argument("seq", type=click.Path())
 @click.option("--out", "out", required=True, type=click.Path(), help="Output folder.")
 @click.option("--hand", "hand", type=click.Path(), default=None,
               help="hand.yaml to use (default: SEQ/hand.yaml, else the default hand).")
@@ -314,17 +330,18 @@ def _imread(path, flags):
 @click.option("--no-escape", is_flag=True, help="Do not relaunch poor fits from shifted fingers.")
 @click.option("--no-predict", is_flag=True, help="Start each frame from the previous pose "
               "instead of a constant-velocity prediction.")
+@click.option("--calibrate-size", is_flag=True, help="Estimate the hand's size from the first "
+              "confident frames, then track with the sized hand.")
 def track(seq, out, hand, model, source, stereo, k, d_max, max_iter, max_points, robust,
-          no_escape, no_predict):
+          no_escape, no_predict, calibrate_size):
     """Track the hand through the sequence SEQ and write OUT/joints.csv, poses.csv,
     summary.json."""
     from dataclasses import replace
 
-    from handtrack.fit.frame import FitSettings
     from handtrack.fit.track_sequence import track_sequence
     from handtrack.fit.tracker import TrackerSettings
 
-    fit = FitSettings()
+    fit = TrackerSettings().fit
     changes = {}
     if k is not None:
         if not 0.0 <= k <= 1.0:
@@ -336,7 +353,8 @@ def track(seq, out, hand, model, source, stereo, k, d_max, max_iter, max_points,
         changes["robust"] = robust
     fit = replace(fit, **changes)
     settings = TrackerSettings(model=model, fit=fit, d_max=d_max, max_points=max_points,
-                               escape=not no_escape, predict=not no_predict)
+                               escape=not no_escape, predict=not no_predict,
+                               calibrate_size=calibrate_size)
     summary = track_sequence(seq, out, hand_path=hand, settings=settings, source=source,
                              stereo_method=stereo)
     click.echo(f"tracked {summary['frames_fitted']}/{summary['frames']} frames "
@@ -421,6 +439,76 @@ def export(out, bvh, fps):
     write_bvh(bvh, res.model(), res.params, 1.0 / fps)
     click.echo(f"wrote {bvh}: {len(res.frames)} frames, {int(res.fitted.sum())} fitted, "
                f"{fps:g} fps")
+
+
+@main.command()
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), metavar="SEQ",
+              help="The sequence folder to write.")
+@click.option("--motion", type=click.Choice(["open_close", "count", "pinch", "wave", "mixed"]),
+              default="open_close", show_default=True, help="What the hand does.")
+@click.option("--frames", type=click.IntRange(min=1), default=30, show_default=True,
+              help="Number of frames (30 fps).")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the random parts (drift, mixed poses, textures, noise).")
+@click.option("--images", is_flag=True, help="Write raw Bayer images (the default when "
+              "neither --images nor --clouds is given).")
+@click.option("--clouds", is_flag=True, help="Write a depth camera's point clouds.")
+@click.option("--hand", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+              help="hand.yaml of the synthetic hand (default: the default hand).")
+@click.option("--cameras", type=click.Choice(["2", "3"]), default="2", show_default=True,
+              help="Number of cameras.")
+@click.option("--size", default="640x480", show_default=True, metavar="WxH",
+              help="Image size.")
+@click.option("--no-masks", is_flag=True, help="Do not write masks/camK/NNNNNN.png.")
+def synth(out, motion, frames, seed, images, clouds, hand, cameras, size, no_masks):
+    """Write a synthetic sequence with ground truth into SEQ: sequence.yaml,
+    hand.yaml, ground_truth.csv, cam*/NNNNNN.png (raw Bayer RGGB) and masks,
+    and/or clouds/NNNNNN.ply."""
+    import time
+
+    from handtrack.synth.synthesize import synthesize
+
+    try:
+        w, h = (int(v) for v in size.lower().split("x"))
+        if w < 16 or h < 16:
+            raise ValueError
+    except ValueError:
+        raise InputError(f"must be WIDTHxHEIGHT, at least 16x16, got {size!r}",
+                         field="--size") from None
+    if not images and not clouds:
+        images = True
+    t0 = time.perf_counter()
+    synthesize(out, motion, frames, seed, images=images, clouds=clouds, hand=hand,
+               n_cameras=int(cameras), image_size=(w, h), masks=not no_masks)
+    dt = time.perf_counter() - t0
+    what = []
+    if images:
+        what.append(f"{cameras} cameras {w}x{h}")
+    if clouds:
+        what.append("clouds")
+    click.echo(f"wrote {out}: {motion}, {frames} frames, {' and '.join(what)} "
+               f"({frames / dt:.1f} fps)")
+
+
+@main.command(name="eval")
+@click.argument("out", type=click.Path())
+@click.argument("seq", type=click.Path())
+def eval_(out, seq):
+    """Compare the tracked joints OUT/joints.csv with SEQ/ground_truth.csv:
+    print the joint errors and write OUT/eval.json (mean and median error,
+    per-joint error, frames within 20/40 mm, PCK AUC 20-50 mm). OUT and SEQ
+    may also name the two CSV files."""
+    from pathlib import Path
+
+    from handtrack.fit.evaluate import evaluate, format_report, write_report
+
+    out_p, seq_p = Path(out), Path(seq)
+    joints = out_p if out_p.is_file() else out_p / "joints.csv"
+    truth = seq_p if seq_p.is_file() else seq_p / "ground_truth.csv"
+    report = evaluate(joints, truth)
+    dest = write_report(report, joints.parent / "eval.json")
+    click.echo(format_report(report))
+    click.echo(f"wrote {dest}")
 
 
 if __name__ == "__main__":  # pragma: no cover

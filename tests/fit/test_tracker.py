@@ -8,7 +8,8 @@ import pytest
 from tracking_clouds import SkinnedSurface, facing_pose, smooth_motion
 
 from handtrack.fit.init import segment_hand, shifted_fingers
-from handtrack.fit.tracker import Tracker, TrackerSettings, behind_wrist
+from handtrack.fit.forearm_cut import behind_wrist
+from handtrack.fit.tracker import Tracker, TrackerSettings
 from handtrack.io.hand_file import default_hand
 from handtrack.model.hand_model import HandModel
 from handtrack.model.skeleton import PARAM_INDEX
@@ -89,8 +90,9 @@ def test_forearm_points_are_cut_at_the_wrist(model):
     a = facing_pose(model)
     J = model.joints(a)
     toward_fingers = (J[9] - J[0]) / np.linalg.norm(J[9] - J[0])
-    pts = J[0] + np.outer([-50.0, -6.0, -4.0, 10.0, 60.0], toward_fingers)
-    np.testing.assert_array_equal(behind_wrist(pts, a, 5.0), [True, True, False, False, False])
+    pts = J[0] + np.outer([-50.0, -6.0, 4.0, 12.0, 60.0], toward_fingers)
+    np.testing.assert_array_equal(behind_wrist(pts, a, 10.0), [True, True, True, False, False])
+    np.testing.assert_array_equal(behind_wrist(pts, a, -5.0), [True, True, False, False, False])
 
 
 def test_shifted_fingers_moves_every_finger_one_over(model):

@@ -42,6 +42,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handtrack.fit.energy import SurfaceSamples, huber, visible_samples
+from handtrack.fit.forearm_cut import samples_in_front
 from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
 from handtrack.model.hand import FINGERS, JOINT_INDEX, SEGMENT_CHILD, HandMeasurements
 from handtrack.model.skeleton import BONE_NAMES, PARAM_INDEX
@@ -244,7 +245,8 @@ def _sampling_pose(model) -> np.ndarray:
 class _Problem:
     """The frames, the input hand and the fits of trial hands."""
 
-    def __init__(self, clouds, hand, poses, viewpoint, variant, settings):
+    def __init__(self, clouds, hand, poses, viewpoint, variant, settings, e2_cut_mm=None):
+        self.e2_cut_mm = e2_cut_mm
         self.clouds = clouds
         self.hand = hand
         self.viewpoint = viewpoint
@@ -252,9 +254,10 @@ class _Problem:
         self.settings = settings
         v0 = make_variant(variant, hand)
         self.full = v0.model.n_params == len(PARAM_INDEX)
-        self.samples = model_surface_samples(v0.model, _sampling_pose(v0.model),
-                                             settings.sample_spacing_mm,
-                                             settings.n_model_points)
+        self.samples = samples_in_front(
+            model_surface_samples(v0.model, _sampling_pose(v0.model),
+                                  settings.sample_spacing_mm, settings.n_model_points),
+            e2_cut_mm)
         self.poses = [np.asarray(a, dtype=float).copy() for a in poses]
         self.n_fits = 0
         self.history: list = []
@@ -269,9 +272,10 @@ class _Problem:
         h = sized_hand(self.hand, scale, k)
         var = make_variant(self.variant, h)
         if fresh_samples:
-            smp = model_surface_samples(var.model, _sampling_pose(var.model),
-                                        self.settings.sample_spacing_mm,
-                                        self.settings.n_model_points)
+            smp = samples_in_front(
+                model_surface_samples(var.model, _sampling_pose(var.model),
+                                      self.settings.sample_spacing_mm,
+                                      self.settings.n_model_points), self.e2_cut_mm)
         else:
             smp = _carry_samples(self.samples, self.hand, scale, k, self.full)
         total, out, parts = 0.0, [], np.zeros(len(DIGITS))
@@ -428,7 +432,7 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                        scale_bounds=(0.8, 1.25), finger_bounds=(0.85, 1.15),
                        n_points: int = 3000, settings: FitSettings | None = None,
                        n_rounds: int = 2, n_grid: int = 7, xtol: float = 0.002,
-                       seed: int = 0) -> SizeEstimate:
+                       seed: int = 0, e2_cut_mm: float | None = None) -> SizeEstimate:
     """Estimate a hand's size from a few frames' clouds and rough poses.
 
     Parameters
@@ -465,6 +469,9 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         Resolution of the global scale.
     seed : int
         Seed of the cloud subsets.
+    e2_cut_mm : float, optional
+        Leave out of E2 the model points behind the forearm cut at this x of
+        the rest hand (:mod:`handtrack.fit.forearm_cut`), for clouds cut there.
 
     Returns
     -------
@@ -517,7 +524,7 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     if fingers and n_params != len(PARAM_INDEX):
         raise ValueError(f"per-finger scales need a full-hand variant (26, 21, 18), "
                          f"got {variant!r}")
-    prob = _Problem(sub, hand, poses, vp, variant, s)
+    prob = _Problem(sub, hand, poses, vp, variant, s, e2_cut_mm)
 
     ones = np.ones(len(DIGITS))
     energy_before, poses_before, _ = prob.fit(1.0, ones, prob.poses, fresh_samples=True)

@@ -33,7 +33,8 @@ from scipy.spatial import cKDTree
 
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
-from handtrack.fit.init import global_pose_candidates, segment_hand, shifted_fingers
+from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
+from handtrack.fit.init import _skin_mask, global_pose_candidates, segment_hand, shifted_fingers
 from handtrack.model.hand import JOINT_INDEX, HandMeasurements
 from handtrack.model.hand_model import HandModel
 from handtrack.model.variants import glove_to_full, make_variant, single_to_full
@@ -53,9 +54,22 @@ class TrackerSettings:
         Cloud points farther than this from the previous hand's surface are
         dropped before fitting (mm, report 2.3).
     wrist_cut_mm : float or None
-        Points more than this behind the previous pose's wrist, along the
-        hand's wrist -> fingers axis, are the forearm's and are dropped
-        (None: keep them).
+        The forearm cut: a plane across the palm this far in front of the
+        wrist (mm, along the hand's wrist -> fingers axis, at the previous
+        pose). Cloud points behind it are dropped as the forearm's, and the
+        model's own surface points behind it leave E2. Cutting inside the
+        palm rather than at the wrist keeps a skin-coloured forearm from
+        pulling the model back: a model that sits ``b`` mm too far back
+        still loses every forearm point while ``b < wrist_cut_mm``, so it
+        moves forward and the cut follows (None: no cut).
+    skin_filter : bool
+        Keep only skin-coloured points (report 2.3) when the cloud has
+        colours, with the tracker's skin model (the default ellipse when
+        none is given).
+    skin_min_fraction : float
+        The colour filter is skipped for a frame when it would keep less than
+        this fraction of the points near the hand (a skin model that does not
+        fit the lighting).
     max_points : int
         At most this many cloud points per frame are fitted (random subset).
     predict : bool
@@ -88,7 +102,9 @@ class TrackerSettings:
     model: str = "26"
     fit: FitSettings = field(default_factory=lambda: FitSettings(robust=True))
     d_max: float = 100.0
-    wrist_cut_mm: float | None = 5.0
+    wrist_cut_mm: float | None = 10.0
+    skin_filter: bool = True
+    skin_min_fraction: float = 0.3
     max_points: int = 10000
     predict: bool = True
     escape: bool = True
@@ -149,23 +165,6 @@ class FrameOutput:
     @property
     def fitted(self) -> bool:
         return bool(np.all(np.isfinite(self.params)))
-
-
-def behind_wrist(points, params, margin_mm: float) -> np.ndarray:
-    """Points more than ``margin_mm`` behind the wrist: the forearm's.
-
-    In the hand frame of the pose ``params`` (any model: the global pose is
-    its first six parameters), a point is behind the wrist when its x (the
-    wrist -> middle finger axis) is below ``-margin_mm``.
-
-    Returns
-    -------
-    ndarray of bool, shape (N,)
-    """
-    from scipy.spatial.transform import Rotation
-
-    x_axis = Rotation.from_rotvec(params[3:6]).apply([1.0, 0.0, 0.0])
-    return (np.asarray(points) - params[0:3]) @ x_axis < -margin_mm
 
 
 def _to_full26(variant, model_params):
@@ -254,7 +253,8 @@ class Tracker:
         clouds = [c for c, _ in self._calib]
         poses = [_to_full26(self.variant, p) for _, p in self._calib]
         est = estimate_hand_size(clouds, self.hand, poses, viewpoint=self.viewpoint,
-                                 variant=name, fingers=s.calibrate_fingers)
+                                 variant=name, fingers=s.calibrate_fingers,
+                                 e2_cut_mm=s.wrist_cut_mm)
         self.size_estimate = est
         self._build(est.hand)
         params = _from_full26(self.variant, est.poses[-1])
@@ -269,8 +269,10 @@ class Tracker:
         return points[np.sort(self._rng.choice(len(points), n, replace=False))]
 
     def _surface(self, model, params):
-        return model_surface_samples(model, params, self.fit_settings.sample_spacing_mm,
-                                     self.fit_settings.n_model_points, seed=self.settings.seed)
+        """E2's model points: the surface in front of the forearm cut."""
+        samples = model_surface_samples(model, params, self.fit_settings.sample_spacing_mm,
+                                        self.fit_settings.n_model_points, seed=self.settings.seed)
+        return samples_in_front(samples, self.settings.wrist_cut_mm)
 
     def confidence(self, model, params, points, samples) -> float:
         """The fit's confidence in [0, 1] (see the module's notes)."""
@@ -327,7 +329,7 @@ class Tracker:
         it = self.settings.init_iter
         stages = [make_variant("6", self.hand), make_variant("9", self.hand)]
         target = self.variant
-        best = (None, np.inf, 0)
+        best = (None, np.inf, 0, -1.0)
         axis = seg.axis if seg.forearm_cut else None
         for cand in global_pose_candidates(Pi, self.hand, self.viewpoint, axis):
             full = cand
@@ -342,8 +344,16 @@ class Tracker:
             samples = self._surface(target.model, start)
             res = self._fit(target, Pi, start, samples, max_iter=it)
             n_iter += res.iterations
-            if res.energy < best[1]:
-                best = (res.params_full, res.energy, n_iter)
+            Pc = Pi
+            cut = self.settings.wrist_cut_mm
+            for _ in range(2 if cut is not None else 0):  # the forearm cut follows the fit
+                Pc = Pi[~behind_wrist(Pi, _to_full26(target, res.params_full), cut)]
+                res = self._fit(target, Pc, res.params_full, samples, max_iter=it)
+                n_iter += res.iterations
+            # candidates fit different points: compare them by confidence
+            conf = self.confidence(target.model, res.params_full, Pc, samples)
+            if best[0] is None or conf > best[3]:
+                best = (res.params_full, res.energy, n_iter, conf)
         return best[0], best[1], best[2], len(P)
 
     # -- tracking -----------------------------------------------------------
@@ -393,7 +403,12 @@ class Tracker:
         surf = model.attached_points(self._samples.local, self._samples.bones, self._prev)
         keep = within_distance(points, surf, s.d_max)
         if s.wrist_cut_mm is not None:
-            keep &= ~behind_wrist(points, self._prev, s.wrist_cut_mm)
+            keep &= ~behind_wrist(points, start, s.wrist_cut_mm)
+        if colors is not None and s.skin_filter:
+            # report 2.3's colour filter, trusted while it leaves most of the hand
+            skin = _skin_mask(np.asarray(colors)[keep], self.skin)
+            if skin is not None and skin.mean() >= s.skin_min_fraction:
+                keep[np.flatnonzero(keep)[~skin]] = False
         P = points[keep]
         P = self._subset(P, s.max_points)
         if len(P) < 50:
