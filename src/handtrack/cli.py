@@ -511,5 +511,16 @@ def eval_(out, seq):
     click.echo(f"wrote {dest}")
 
 
+@main.command()
+@click.option("--out", "out", type=click.Path(), default="demo_out", show_default=True,
+              help="Where the demo writes its sequence and results.")
+def demo(out):
+    """Run the whole system on a synthetic hand filmed by two virtual cameras:
+    synthesis (cached), stereo reconstruction, tracking, evaluation, views."""
+    from handtrack.synth.demo import run_demo
+
+    run_demo(out, echo=click.echo)
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
