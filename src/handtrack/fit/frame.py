@@ -19,23 +19,26 @@ visible surface from a camera 400 mm away, 10 000 points, 1 mm noise; mean
 joint error over a 30-frame tracking sequence, and over 18 fits from starts
 15 mm / 15 deg / 20 deg per joint away):
 
-* ``visibility='occlusion'`` with two passes: tracking 0.57 mm, far starts
-  18/18 under 2 mm. ``'normal'`` (back-face test only) 0.63 mm and 12/18,
-  ``'none'`` 2.24 mm and 5/18 (the hidden back of the hand is pulled onto
+* ``visibility='occlusion'`` with two passes: tracking 0.58 mm, far starts
+  18/18 under 2 mm. ``'normal'`` (back-face test only) 0.60 mm and 12/18,
+  ``'none'`` 2.50 mm and 5/18 (the hidden back of the hand is pulled onto
   the cloud); one pass 13/18 (the start's visible set is wrong when the
   start is far).
-* ``K=0.8``: K = 0.5 / 0.6 / 0.7 / 0.8 / 0.9 / 1.0 gave tracking 0.88 / 0.79 /
-  0.67 / 0.57 / 0.49 / 0.45 mm and far starts 15 / 17 / 17 / 18 / 17 / 17 of
-  18. E2 costs a little accuracy on these complete clouds but is what keeps
-  parts out of empty space (report Fig. 17, ``tests/fit/test_energy.py``).
+* ``K=0.8``: K = 0.5 / 0.6 / 0.7 / 0.8 / 0.9 / 1.0 gave tracking 1.05 / 0.85 /
+  0.69 / 0.58 / 0.50 / 0.46 mm and far starts 14 / 16 / 18 / 18 / 17 / 16 of
+  18 (mean 2.53 / 1.96 / 0.78 / 0.60 / 1.90 / 2.50 mm). E2 costs a little
+  accuracy on these complete clouds but keeps the far fits out of wrong
+  minima and parts out of empty space (report Fig. 17,
+  ``tests/fit/test_energy.py``).
 * ``e2_mode='kdtree'``: the EDT map (2.5 mm voxels) was as good (0.52 mm,
   18/18) but building it costs 10-40 ms per frame against ~1 ms for the tree.
 * ``robust=False``: Huber (10 mm) changed nothing in tracking and lost one far
   start (clouds with outliers may want it).
-* ``e1_points=2500``: E1 on all 10 000 points gains 0.02 mm for ~2x the time.
-* ``ftol=2e-3``: final energies within 0.5 % of scipy's converged LM.
+* ``e1_points=2500``: E1 on all 10 000 points gains 0.04 mm for ~2x the time.
+* ``ftol=1e-3``: final energies within 0.6 % of scipy's converged LM (with
+  ``2e-3`` two frames of ten stopped 1.1 % above it).
 * ``rigid_iter=0``: tracking does not need it; from far starts 5 rigid steps
-  first turned 16/18 into 18/18.
+  first turned 15/18 into 18/18.
 """
 
 from __future__ import annotations
@@ -118,7 +121,7 @@ class FitSettings:
 
     K: float = 0.8
     max_iter: int = 10
-    ftol: float = 2e-3
+    ftol: float = 1e-3
     xtol: float = 1e-6
     e1_points: int | None = 2500
     seed: int = 0
