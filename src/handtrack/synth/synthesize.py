@@ -14,6 +14,7 @@ writes a sequence folder of ``shared/spec/formats.md``::
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -24,7 +25,7 @@ from handtrack.synth.motion import MOTIONS, make_motion
 from handtrack.synth.scene import HandShape, Scene, Wall
 from handtrack.synth.views import CameraView, DepthSensor, make_rig
 
-__all__ = ["FPS", "synthesize"]
+__all__ = ["FPS", "SynthFrame", "Synthesizer", "synthesize"]
 
 #: Frame rate written in sequence.yaml.
 FPS = 30
@@ -55,9 +56,89 @@ def _load_hand(hand):
 def _check_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise InputError("exists and is not a folder", out)
-    if out.is_dir() and any(out.iterdir()) and not (out / "sequence.yaml").exists():
-        raise InputError("folder is not empty and holds no sequence.yaml; refusing to write "
-                         "a sequence into it", out)
+
+
+@dataclass
+class SynthFrame:
+    """One synthetic frame.
+
+    Attributes
+    ----------
+    index : int
+    pose : ndarray, shape (26,)
+    joints : ndarray, shape (21, 3)
+        The true joints (mm, world frame).
+    images : dict of str to ndarray, shape (H, W, 3), uint8
+        Each camera's colour image (before the Bayer mosaic).
+    masks : dict of str to ndarray, shape (H, W), bool
+        Each camera's hand pixels.
+    cloud : (ndarray (N, 3), ndarray (N, 3) uint8) or None
+        The depth camera's points (mm) and colours.
+    """
+
+    index: int
+    pose: np.ndarray
+    joints: np.ndarray
+    images: dict = field(default_factory=dict)
+    masks: dict = field(default_factory=dict)
+    cloud: tuple | None = None
+
+
+class Synthesizer:
+    """The scene, cameras and motion of a synthetic sequence; frames on demand.
+
+    Parameters are those of :func:`synthesize`. Frames are made in order by
+    iterating (the noise and the holes come from one random stream, so the
+    same arguments give the same frames).
+
+    Attributes
+    ----------
+    hand : HandMeasurements
+    model : HandModel
+        The full model of ``hand`` (its forward kinematics places the joints).
+    poses : ndarray, shape (frames, 26)
+    cameras : list of Camera
+        Empty without images.
+    sensor : DepthSensor or None
+    """
+
+    def __init__(self, motion: str = "open_close", frames: int = 30, seed: int = 0,
+                 images: bool = True, clouds: bool = False, hand=None, n_cameras: int = 2,
+                 image_size=(640, 480), cloud_size=(320, 240)):
+        from handtrack.model.hand_model import HandModel
+
+        if motion not in MOTIONS:
+            raise ValueError(f"unknown motion {motion!r}; one of {', '.join(MOTIONS)}")
+        frames = int(frames)
+        if frames < 1:
+            raise ValueError(f"frames must be >= 1, got {frames}")
+        if n_cameras not in (2, 3):
+            raise ValueError(f"n_cameras must be 2 or 3, got {n_cameras}")
+        self.motion, self.frames, self.seed = motion, frames, int(seed)
+        self.hand = _load_hand(hand)
+        self.model = HandModel.full(self.hand)
+        self.shape = HandShape.from_hand(self.hand)
+        self.poses = make_motion(motion, frames, seed=seed, model=self.model)
+        self.rng = np.random.default_rng(seed)
+        wall = Wall(seed)
+        self.cameras = make_rig(n_cameras, image_size) if images else []
+        self.views = [CameraView(c, wall, gain=_GAINS[i]) for i, c in enumerate(self.cameras)]
+        self.sensor = DepthSensor(size=cloud_size, wall=wall) if clouds else None
+
+    def scene(self, f: int) -> Scene:
+        """The scene at frame ``f``."""
+        return Scene(self.shape, self.model, self.poses[f], seed=self.seed)
+
+    def __iter__(self):
+        for f in range(self.frames):
+            scene = self.scene(f)
+            fr = SynthFrame(f, self.poses[f], scene.joints)
+            for view in self.views:
+                fr.images[view.cam.name], fr.masks[view.cam.name] = view.render(scene, self.rng)
+            if self.sensor is not None:
+                pts, col, _, _ = self.sensor.capture(scene, self.rng)
+                fr.cloud = (pts, col)
+            yield fr
 
 
 def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
@@ -69,7 +150,8 @@ def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
     Parameters
     ----------
     out : str or os.PathLike
-        The sequence folder (created; an existing sequence is overwritten).
+        The sequence folder (created if needed). Files of the same names are
+        replaced; nothing else in it is touched.
     motion : {'open_close', 'count', 'pinch', 'wave', 'mixed'}
         See :func:`handtrack.synth.motion.make_motion`.
     frames : int
@@ -101,8 +183,7 @@ def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
     Raises
     ------
     InputError
-        When ``hand`` is a bad file, or ``out`` is a file or a non-empty folder
-        that is not a sequence.
+        When ``hand`` is a bad file, or ``out`` is a file.
     ValueError
         For an unknown motion or a bad number (frames < 1, n_cameras not 2 or 3).
     """
@@ -111,56 +192,36 @@ def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
     from handtrack.io.hand_file import write_hand
     from handtrack.io.joints import write_joints
     from handtrack.io.sequence import Viewpoint, write_sequence
-    from handtrack.model.hand_model import HandModel
     from handtrack.progress import Progress
 
-    if motion not in MOTIONS:
-        raise ValueError(f"unknown motion {motion!r}; one of {', '.join(MOTIONS)}")
-    frames = int(frames)
-    if frames < 1:
-        raise ValueError(f"frames must be >= 1, got {frames}")
-    if n_cameras not in (2, 3):
-        raise ValueError(f"n_cameras must be 2 or 3, got {n_cameras}")
     out = Path(out)
+    synth = Synthesizer(motion, frames, seed, images=images, clouds=clouds, hand=hand,
+                        n_cameras=n_cameras, image_size=image_size, cloud_size=cloud_size)
     _check_out(out)
-    hand = _load_hand(hand)
-    model = HandModel.full(hand)
-    shape = HandShape.from_hand(hand)
-    poses = make_motion(motion, frames, seed=seed, model=model)
-    rng = np.random.default_rng(seed)
-    wall = Wall(seed)
-
-    cams = make_rig(n_cameras, image_size) if images else []
-    views = [CameraView(c, wall, gain=_GAINS[i]) for i, c in enumerate(cams)]
-    sensor = DepthSensor(size=cloud_size, wall=wall) if clouds else None
-
     out.mkdir(parents=True, exist_ok=True)
-    fields = {"fps": FPS, "frames": frames, "side": hand.side, "cameras": cams,
+    fields = {"fps": FPS, "frames": synth.frames, "side": synth.hand.side,
+              "cameras": synth.cameras,
               "extra": {"synthetic": {"generator": "handtrack synth", "motion": motion,
                                       "seed": int(seed)}}}
-    if sensor is not None:
-        fields["viewpoint"] = Viewpoint(sensor.position, sensor.direction)
-    write_hand(hand, out / "hand.yaml")
+    if synth.sensor is not None:
+        fields["viewpoint"] = Viewpoint(synth.sensor.position, synth.sensor.direction)
+    write_hand(synth.hand, out / "hand.yaml")
+    bayer = {c.name: c.bayer for c in synth.cameras}
 
-    truth = np.empty((frames, 21, 3))
-    with Progress(frames, f"synth {motion}", enabled=progress) as bar:
-        for f in range(frames):
-            scene = Scene(shape, model, poses[f], seed=seed)
-            truth[f] = scene.joints
-            name = f"{f:06d}.png"
-            for view in views:
-                rgb, mask = view.render(scene, rng)
-                cam = view.cam
-                _write_png(out / cam.name / name, mosaic(rgb, cam.bayer))
+    truth = np.empty((synth.frames, 21, 3))
+    with Progress(synth.frames, f"synth {motion}", enabled=progress) as bar:
+        for fr in synth:
+            truth[fr.index] = fr.joints
+            name = f"{fr.index:06d}.png"
+            for cam, rgb in fr.images.items():
+                _write_png(out / cam / name, mosaic(rgb, bayer[cam]))
                 if masks:
-                    _write_png(out / "masks" / cam.name / name,
-                               mask.astype(np.uint8) * np.uint8(255))
-            if sensor is not None:
-                pts, col, _, _ = sensor.capture(scene, rng)
-                write_cloud(out / "clouds" / f"{f:06d}.ply", pts, col)
+                    _write_png(out / "masks" / cam / name,
+                               fr.masks[cam].astype(np.uint8) * np.uint8(255))
+            if fr.cloud is not None:
+                write_cloud(out / "clouds" / f"{fr.index:06d}.ply", *fr.cloud)
             bar.advance()
-    write_joints(out / "ground_truth.csv", np.arange(frames), truth)
+    write_joints(out / "ground_truth.csv", np.arange(synth.frames), truth)
     # sequence.yaml last: a folder with it is a complete sequence
     write_sequence(fields, out)
     return out
-

@@ -513,9 +513,41 @@ def _trace_tile(k, ox, oy, oz, dirs, order, tile_start, tile_dir, tile_half, cap
                     omega = 1.0
                 else:
                     if rad < eps_rel * t:
-                        t_hit = t
-                        mat = MAT_HAND if dh <= ds else MAT_SLEEVE
+                        m_hit = MAT_HAND if dh <= ds else MAT_SLEEVE
+                        # Probe a little further: a ray that is not closing in
+                        # on the surface grazes past it (no hit, go on).
+                        t_prev = t
+                        d_prev = d
+                        t = t + max(d, 0.25 * eps_rel * t)
+                        dh, ds, pt2 = scene_distance(
+                            ox + t * dx, oy + t * dy, oz + t * dz, act, na, caps, cap_group,
+                            group_k, chain_k, xf, poly, poly_n, palm_r, palm_z0, sleeve)
+                        d = dh if m_hit == MAT_HAND else ds
+                        if d_prev > 0.0 and d >= d_prev:
+                            omega = 1.0
+                            prev_r = abs(d)
+                            step = 0.0
+                            if t > tmax:
+                                break
+                            continue
+                        mat = m_hit
                         part = pt
+                        # Refine onto the surface (for the clouds' depths):
+                        # secant steps on d(t), each at most a pixel's footprint.
+                        lim = 3.0 * eps_rel * t
+                        for _r in range(3):
+                            slope = (d_prev - d) / (t - t_prev)
+                            if slope <= 1e-3 or abs(d) < 1e-5:
+                                break
+                            t_prev = t
+                            d_prev = d
+                            t += max(min(d / slope, lim), -lim)
+                            dh, ds, pt2 = scene_distance(
+                                ox + t * dx, oy + t * dy, oz + t * dz, act, na, caps,
+                                cap_group, group_k, chain_k, xf, poly, poly_n, palm_r,
+                                palm_z0, sleeve)
+                            d = dh if mat == MAT_HAND else ds
+                        t_hit = t
                         break
                     step = d * omega
                     if t + step > nxt:  # enter the next capsule, then look again
