@@ -224,8 +224,8 @@ class DepthSensor:
         Parameters
         ----------
         sigma_400 : float
-            Depth noise (mm, standard deviation along the ray) at 400 mm; it
-            grows with the square of the depth.
+            Depth noise (mm, standard deviation of the depth, the point moving
+            along its ray) at 400 mm; it grows with the square of the depth.
         drop : float
             Fraction of pixels dropped at random.
         holes : int
