@@ -416,9 +416,21 @@ def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int 
         P1=8 * window * window, P2=32 * window * window, disp12MaxDiff=int(lr_tol),
         uniquenessRatio=int(uniqueness_pct), speckleWindowSize=int(speckle_size),
         speckleRange=max(1, int(round(speckle_diff * 16))), mode=modes[mode])
-    raw = matcher.compute(L, R)
+    # OpenCV leaves the first min_disp + num_disp columns of the left image
+    # without a disparity; pad both images so that those columns are matched
+    # too (a verging rig puts most of the scene near the left edge of the
+    # rectified left image at large disparities).
+    pad = max(int(min_disp) + nd, 0)
+    if pad:
+        L = cv2.copyMakeBorder(L, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        R = cv2.copyMakeBorder(R, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+    raw = matcher.compute(L, R)[:, pad:]
+    L = L[:, pad:]
     disp = raw.astype(np.float32) / 16.0
     disp[raw < (int(min_disp) * 16)] = np.nan
+    # a match outside the right image (x - d < 0) is the padding's, not the scene's
+    cols = np.arange(disp.shape[1], dtype=np.float32)[None, :]
+    disp[disp > cols] = np.nan
     if min_std > 0:
         disp[_window_std(L, int(window)) < min_std] = np.nan
     return disp
