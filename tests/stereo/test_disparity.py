@@ -124,6 +124,16 @@ def test_subpixel_shift_is_recovered(true_disp):
     assert np.median(np.abs(s[np.isfinite(s)] - true_disp)) < 0.35  # SGBM locks to pixels more
 
 
+def test_sgbm_matches_the_left_band_too():
+    """OpenCV leaves the first min_disp + num_disp columns empty; the wrapper pads."""
+    left, right = textured_pair(60, 200, 12.0, seed=8)
+    d = disparity_sgbm(left, right, 0, 48)
+    band = d[5:55, 16:48]  # x >= disparity: the match is inside the right image
+    assert np.isfinite(band).mean() > 0.8
+    assert np.nanmedian(np.abs(band - 12.0)) < 0.35
+    assert np.all(np.isnan(d[:, :12]))  # x < disparity: no match can exist
+
+
 def test_negative_disparities():
     left, right = textured_pair(60, 160, -9.4, seed=3)
     d = disparity_ncc(left, right, -20, 16, window=9)
