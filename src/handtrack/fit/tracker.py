@@ -7,7 +7,10 @@ Each frame:
    and subsampled to at most ``max_points``;
 2. the start pose is the previous result, or a constant-velocity prediction;
 3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``;
-4. when the fit is poor (confidence below ``escape_below``) it is relaunched
+4. when the fit is poor (confidence below ``escape_below``, or below
+   ``escape_relative`` times the median of the recent frames' confidences
+   when that is lower: noisy clouds never reach a clean cloud's confidence)
+   it is relaunched
    from the two poses with every finger shifted one finger over (report
    Fig. 18) and the most confident of the three fits is kept (their
    energies count different visible model points, so they are not
@@ -79,6 +82,9 @@ class TrackerSettings:
         Relaunch poor fits from shifted-finger poses (report Fig. 18).
     escape_below : float
         Confidence under which a fit is poor.
+    escape_relative : float
+        A fit is also good enough when its confidence is at least this
+        fraction of the median confidence of the last frames.
     lost_below : float
         Confidence under which the hand is lost and re-initialised.
     inlier_mm : float
@@ -109,6 +115,7 @@ class TrackerSettings:
     predict: bool = True
     escape: bool = True
     escape_below: float = 0.9
+    escape_relative: float = 0.95
     lost_below: float = 0.2
     inlier_mm: float = 5.0
     init_iter: int = 25
@@ -227,6 +234,7 @@ class Tracker:
         self._prev = None             # last two model poses of the fitted variant
         self._prev2 = None
         self._lost = True
+        self._recent = []             # confidences of the last frames
 
     def _build(self, hand):
         """The models of ``hand``."""
@@ -288,6 +296,13 @@ class Tracker:
         dist, _ = cKDTree(points).query(X, k=1, distance_upper_bound=4 * tol)
         support = float(np.mean(dist < 2 * tol))
         return inliers * support
+
+    def _escape_threshold(self) -> float:
+        """Confidence under which a fit is relaunched from shifted fingers."""
+        s = self.settings
+        if len(self._recent) < 3:
+            return s.escape_below
+        return min(s.escape_below, s.escape_relative * float(np.median(self._recent)))
 
     def _fit(self, variant, points, start, samples, max_iter=None):
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
@@ -419,7 +434,7 @@ class Tracker:
         res = self._fit(self.variant, P, start, self._samples)
         n_iter += res.iterations
         conf = self.confidence(model, res.params_full, P, self._samples)
-        if s.escape and conf < s.escape_below and self.variant.name in ("26", "21", "18"):
+        if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
             for direction in (+1, -1):
                 shifted = self.variant.to_full(self.variant.project(
                     self.variant.from_full(shifted_fingers(res.params_full, direction))))
@@ -430,6 +445,7 @@ class Tracker:
                 c2 = self.confidence(model, r2.params_full, P, self._samples)
                 if c2 > conf:
                     res, conf, status = r2, c2, "escaped"
+        self._recent = (self._recent + [conf])[-15:]
         self._lost = conf < s.lost_below
         if self._lost:
             status = "lost"
