@@ -77,7 +77,7 @@ def _learn_skin(seq_dir: Path, frames=(0, 20)) -> None:
         images.append(demosaic(raw, cam.bayer) if cam.bayer else raw)
         masks.append(mask > 0)
     write_skin(learn_skin(images, masks), seq_dir / "skin.yaml")
-    seq.skin = seq_dir / "skin.yaml"
+    seq.skin = (seq_dir / "skin.yaml").resolve()
     write_sequence(seq, seq_dir)
 
 
