@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from tracking_clouds import SkinnedSurface, facing_pose, smooth_motion
 
-from handtrack.fit.init import segment_hand, shifted_fingers
 from handtrack.fit.forearm_cut import behind_wrist
+from handtrack.fit.init import segment_hand, shifted_fingers
 from handtrack.fit.tracker import Tracker, TrackerSettings
 from handtrack.io.hand_file import default_hand
 from handtrack.model.hand_model import HandModel

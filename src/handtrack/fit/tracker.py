@@ -35,8 +35,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handtrack.fit.energy import visible_samples
-from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
+from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
 from handtrack.fit.init import _skin_mask, global_pose_candidates, segment_hand, shifted_fingers
 from handtrack.model.hand import JOINT_INDEX, HandMeasurements
 from handtrack.model.hand_model import HandModel

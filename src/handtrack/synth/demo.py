@@ -121,7 +121,8 @@ def run_demo(out="demo_out", progress: bool | None = None, echo=print) -> dict:
     t0 = time.perf_counter()
     seq_dir, cached = _cached_sequence(seq_dir, progress)
     n = DEMO_SEQUENCE["frames"]
-    stages.append(StageTime("synthesis (cached)" if cached else "synthesis", time.perf_counter() - t0, n))
+    stages.append(StageTime("synthesis (cached)" if cached else "synthesis",
+                            time.perf_counter() - t0, n))
     echo(f"sequence: {seq_dir} ({n} frames, 2 cameras, raw Bayer 640x480"
          f"{', cached' if cached else ''})")
 
