@@ -235,20 +235,10 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
     SurfaceSamples
         ``(local (M, 3), bones (M,), normals (M, 3))``.
     """
-    from skimage.measure import marching_cubes
+    from handtrack.model.surface import model_surface
 
     st = model.pose(params)
-    C, _, half = model.ellipsoids(st)
-    reach = half.max(axis=1)[:, None]
-    pad = 2.0 * spacing_mm
-    lo = (C - reach).min(axis=0) - pad
-    hi = (C + reach).max(axis=0) + pad
-    n = np.ceil((hi - lo) / spacing_mm).astype(int) + 1
-    axes = [lo[k] + spacing_mm * np.arange(n[k]) for k in range(3)]
-    G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    vol = model.distance(G, st).reshape(tuple(n))
-    verts, _, _, _ = marching_cubes(vol, level=0.0, spacing=(spacing_mm,) * 3)
-    X = verts + lo
+    X, _, _ = model_surface(model, st, spacing=spacing_mm)
     if n_max is not None and X.shape[0] > n_max:
         rng = np.random.default_rng(seed)
         X = X[np.sort(rng.choice(X.shape[0], size=n_max, replace=False))]
