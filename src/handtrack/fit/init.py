@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from handtrack.model.hand import FINGERS, JOINT_NAMES, HandMeasurements
+from handtrack.model.hand import FINGERS, HandMeasurements
 from handtrack.model.skeleton import PARAM_INDEX
 
 
@@ -252,5 +252,4 @@ def shifted_fingers(params, direction: int) -> np.ndarray:
 
 __all__ = [
     "Segmentation", "segment_hand", "cut_forearm", "global_pose_candidates", "shifted_fingers",
-    "JOINT_NAMES",
 ]

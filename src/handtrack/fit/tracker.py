@@ -297,6 +297,11 @@ class Tracker:
         support = float(np.mean(dist < 2 * tol))
         return inliers * support
 
+    def _nearest_valid(self, model_params):
+        """The valid pose (the variant's constraints) nearest a model pose."""
+        v = self.variant
+        return v.to_full(v.project(v.from_full(model_params)))
+
     def _escape_threshold(self) -> float:
         """Confidence under which a fit is relaunched from shifted fingers."""
         s = self.settings
@@ -407,10 +412,7 @@ class Tracker:
         else:
             start = self._prev
             if s.predict and self._prev2 is not None:
-                start = self.variant.model_project(self._prev + (self._prev - self._prev2)) \
-                    if hasattr(self.variant, "model_project") else \
-                    self.variant.to_full(self.variant.project(
-                        self.variant.from_full(self._prev + (self._prev - self._prev2))))
+                start = self._nearest_valid(self._prev + (self._prev - self._prev2))
             n_iter = 0
         # report 2.3: drop points far from the previous hand
         from handtrack.cloud.distance_filter import within_distance
@@ -436,8 +438,7 @@ class Tracker:
         conf = self.confidence(model, res.params_full, P, self._samples)
         if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
             for direction in (+1, -1):
-                shifted = self.variant.to_full(self.variant.project(
-                    self.variant.from_full(shifted_fingers(res.params_full, direction))))
+                shifted = self._nearest_valid(shifted_fingers(res.params_full, direction))
                 r2 = self._fit(self.variant, P, shifted, self._samples)
                 n_iter += r2.iterations
                 # energies of fits started apart count different visible model points:
