@@ -139,7 +139,7 @@ def _check_camera(cam, which: str) -> None:
         raise InputError(f"{cam.name}.R is not a rotation", field=which)
 
 
-def rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = 0.0,
+def rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = -1.0,
                  size: tuple[int, int] | None = None) -> RectifiedPair:
     """Compute the rectification of a horizontal stereo pair.
 
@@ -151,7 +151,10 @@ def rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = 0.0,
         roughly), so that disparities are positive.
     alpha : float
         OpenCV's free scaling: 0 keeps only valid pixels in the rectified
-        images, 1 keeps every raw pixel (with black borders).
+        images, 1 keeps every raw pixel (with black borders), -1 (the
+        default) OpenCV's own scaling. 0 cost the verging synthetic rig the
+        image's borders (where a waving hand goes: 8.1 mm tracking error
+        against 5.2 with -1) and, for its diagonal third pair, zoomed 57x.
     size : (int, int), optional
         ``(width, height)`` of the rectified images; default the raw size.
 
@@ -237,7 +240,7 @@ class _Same:
         return self.cams[i]
 
 
-def cached_rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = 0.0,
+def cached_rectify_pair(cam_left: Camera, cam_right: Camera, alpha: float = -1.0,
                         size: tuple[int, int] | None = None) -> RectifiedPair:
     """:func:`rectify_pair`, memoised on the cameras' parameters.
 

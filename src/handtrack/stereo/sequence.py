@@ -11,6 +11,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from handtrack.camera.camera import rotated_camera
 from handtrack.errors import InputError
 from handtrack.stereo.pipeline import ColourFilter, pair_to_cloud
 from handtrack.stereo.rectify import cached_rectify_pair
@@ -88,10 +89,17 @@ class SequenceReconstructor:
         self.pairs = []
         for a, b in seq.stereo_pairs:
             ca, cb = seq.cameras[a], seq.cameras[b]
+            base = ca.R @ (cb.center - ca.center)
+            # a vertical pair (one camera above the other) is matched on its images
+            # turned 90 degrees, where it is a horizontal one
+            turn = abs(base[1]) > abs(base[0])
+            if turn:
+                ca, cb = rotated_camera(ca), rotated_camera(cb)
+                base = ca.R @ (cb.center - ca.center)
             # the second camera's centre, seen from the first: on its left?
-            if (ca.R @ (cb.center - ca.center))[0] < 0:
+            if base[0] < 0:
                 ca, cb = cb, ca
-            self.pairs.append((ca, cb, cached_rectify_pair(ca, cb)))
+            self.pairs.append((ca, cb, cached_rectify_pair(ca, cb), turn))
         if not self.pairs:
             raise InputError("needs at least one stereo pair of cameras", seq.yaml_path,
                              "stereo_pairs")
@@ -103,11 +111,14 @@ class SequenceReconstructor:
         (a dropped frame); a pair missing an image is left out.
         """
         clouds = []
-        for cl, cr, pair in self.pairs:
+        for cl, cr, pair, turn in self.pairs:
             raw_l = read_image(self.seq.image_path(cl, frame), cl.bayer)
             raw_r = read_image(self.seq.image_path(cr, frame), cr.bayer)
             if raw_l is None or raw_r is None:
                 continue
+            if turn:
+                raw_l = np.ascontiguousarray(np.rot90(raw_l, -1))
+                raw_r = np.ascontiguousarray(np.rot90(raw_r, -1))
             clouds.append(pair_to_cloud(
                 raw_l, raw_r, cl, cr, method=self.method, depth_range_mm=self.depth_range_mm,
                 colour_filter=self.colour_filter, pair=pair,

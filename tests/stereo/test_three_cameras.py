@@ -1,0 +1,31 @@
+"""A three-camera rig: its vertical pair is matched on turned images and merged."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handtrack.io.joints import read_joints
+from handtrack.io.sequence import read_sequence
+from handtrack.stereo.sequence import SequenceReconstructor
+from handtrack.synth.synthesize import synthesize
+
+
+def test_the_vertical_pair_adds_points_on_the_hand(tmp_path):
+    seq_dir = synthesize(tmp_path / "seq", motion="count", frames=1, seed=0, images=True,
+                         clouds=False, masks=False, n_cameras=3, image_size=(320, 240),
+                         progress=False)
+    seq = read_sequence(seq_dir)
+    rec = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300.0, 800.0))
+    assert [turn for *_, turn in rec.pairs] == [False, True]
+    _, gt, _ = read_joints(seq_dir / "ground_truth.csv")
+    near = []
+    for cl, cr, pair, turn in rec.pairs:  # each pair alone
+        single = SequenceReconstructor.__new__(SequenceReconstructor)
+        single.__dict__.update(rec.__dict__, pairs=[(cl, cr, pair, turn)])
+        P, _ = single.frame(0)
+        d = np.linalg.norm(P[:, None, :] - gt[0][None, :, :], axis=2).min(axis=1)
+        near.append(int((d < 12.0).sum()))
+    assert min(near) > 500  # the turned pair reconstructs the hand too
+    P, _ = rec.frame(0)
+    d = np.linalg.norm(P[:, None, :] - gt[0][None, :, :], axis=2).min(axis=1)
+    assert (d < 12.0).sum() >= max(near)  # merged: at least as dense as the better pair
