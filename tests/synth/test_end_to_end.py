@@ -54,3 +54,18 @@ def test_tracking_the_images_directly_is_within_10mm(synthetic):
     assert summary["source"] == "images" and summary["frames_fitted"] == 10
     r = evaluate(root / "out_images" / "joints.csv", seq / "ground_truth.csv")
     assert r["mean_mm"] <= 10.0, r["mean_mm"]
+
+
+def test_three_camera_stereo_is_within_1_5_times_the_depth_camera_error(tmp_path):
+    """Report 2.1: several pairs merged give a denser cloud; a third camera fills what one
+    pair's half-occlusions miss, so stereo comes within 1.5x the clean depth camera."""
+    seq = synthesize(tmp_path / "seq", motion="open_close", frames=12, seed=3, images=True,
+                     clouds=True, masks=True, n_cameras=3, progress=False)
+    _learn_skin(seq, frames=(0, 11))
+    reconstruct_sequence(seq, tmp_path / "stereo", progress=False)
+    err = {}
+    for name, src in (("stereo", tmp_path / "stereo"), ("depth", seq)):
+        track_sequence(src, tmp_path / name, source="clouds", progress=False)
+        err[name] = evaluate(tmp_path / name / "joints.csv", seq / "ground_truth.csv")["mean_mm"]
+    assert err["stereo"] <= 10.0, err
+    assert err["stereo"] <= 1.5 * err["depth"], err

@@ -34,7 +34,10 @@ joint error over a 30-frame tracking sequence, and over 18 fits from starts
   18/18) but building it costs 10-40 ms per frame against ~1 ms for the tree.
 * ``robust=False``: Huber (10 mm) changed nothing in tracking and lost one far
   start (clouds with outliers may want it).
-* ``e1_points=2500``: E1 on all 10 000 points gains 0.04 mm for ~2x the time.
+* ``e1_points=5000``: on the model-shaped clouds E1 on all 10 000 points gains
+  only 0.04 mm over 2500 for ~2x the time, but on stereo clouds of the
+  synthetic hand (denser, with half-occluded gaps) 5000 instead of 2500 took
+  the stereo / depth-camera error ratio from 1.30-1.54 to 1.01-1.39.
 * ``ftol=1e-3``: final energies within 0.6 % of scipy's converged LM (with
   ``2e-3`` two frames of ten stopped 1.1 % above it).
 * ``rigid_iter=0``: tracking does not need it; from far starts 5 rigid steps
@@ -123,7 +126,7 @@ class FitSettings:
     max_iter: int = 10
     ftol: float = 1e-3
     xtol: float = 1e-6
-    e1_points: int | None = 2500
+    e1_points: int | None = 5000
     seed: int = 0
     robust: bool = False
     robust_mm: float = 10.0
