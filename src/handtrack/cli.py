@@ -515,7 +515,7 @@ def eval_(out, seq):
 @click.option("--out", "out", type=click.Path(), default="demo_out", show_default=True,
               help="Where the demo writes its sequence and results.")
 def demo(out):
-    """Run the whole system on a synthetic hand filmed by two virtual cameras:
+    """Run the whole system on a synthetic hand filmed by three virtual cameras:
     synthesis (cached), stereo reconstruction, tracking, evaluation, views."""
     from handtrack.synth.demo import run_demo
 

@@ -1,7 +1,8 @@
 """``handtrack demo``: the whole system on an embedded synthetic default.
 
-With no camera and no data: a hand filmed by two virtual colour cameras
-(:func:`handtrack.synth.synthesize.synthesize`, raw Bayer images), the skin
+With no camera and no data: a hand filmed by three virtual colour cameras
+(:func:`handtrack.synth.synthesize.synthesize`, raw Bayer images; two side by
+side and one above, whose two pairs' clouds are merged), the skin
 colour learned from two segmented frames (report 2.3), every frame's cloud
 reconstructed by stereo (report 2), the hand tracked from an automatic first
 frame (report 4), scored against the ground truth and shown
@@ -21,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 #: What the demo films: changing any of these remakes the cached sequence.
-DEMO_SEQUENCE = {"motion": "count", "frames": 40, "seed": 7, "n_cameras": 2,
-                 "image_size": [640, 480], "version": 1}
+DEMO_SEQUENCE = {"motion": "count", "frames": 40, "seed": 7, "n_cameras": 3,
+                 "image_size": [640, 480], "version": 2}
 
 
 @dataclass
@@ -123,7 +124,8 @@ def run_demo(out="demo_out", progress: bool | None = None, echo=print) -> dict:
     n = DEMO_SEQUENCE["frames"]
     stages.append(StageTime("synthesis (cached)" if cached else "synthesis",
                             time.perf_counter() - t0, n))
-    echo(f"sequence: {seq_dir} ({n} frames, 2 cameras, raw Bayer 640x480"
+    echo(f"sequence: {seq_dir} ({n} frames, {DEMO_SEQUENCE['n_cameras']} cameras, "
+         "raw Bayer 640x480"
          f"{', cached' if cached else ''})")
 
     t0 = time.perf_counter()
