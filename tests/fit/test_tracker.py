@@ -169,3 +169,20 @@ def test_size_calibration_sizes_a_larger_hand_while_tracking():
             assert tracker.size_estimate is not None
             assert abs(tracker.size_estimate.scale - 1.1) < 0.02
     assert errors[True] < 1.5 < errors[False], errors
+
+
+@pytest.mark.parametrize("gap", [True, False])
+def test_recovers_a_hand_that_left_the_view_or_jumped_beyond_d_max(hand, model, surface, gap):
+    """Failure detection and recovery: after empty frames, or when the d_max filter suddenly
+    keeps few points (the hand moved 150 mm in a frame), the hand is found afresh."""
+    a = facing_pose(model)
+    b = a.copy()
+    b[0] += 150.0
+    frames = [a, a, a] + ([None, None] if gap else []) + [b, b]
+    tracker = Tracker(hand, TrackerSettings())
+    out = None
+    for f, p in enumerate(frames):
+        out = tracker.step(np.zeros((0, 3)) if p is None else surface.cloud(p, seed=f))
+        if p is None:
+            assert not out.fitted
+    assert joint_error(model, out, b) < 3.0

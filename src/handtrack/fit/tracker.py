@@ -87,6 +87,13 @@ class TrackerSettings:
         fraction of the median confidence of the last frames.
     lost_below : float
         Confidence under which the hand is lost and re-initialised.
+    reinit_below : float or None
+        Confidence under which, after the escape, the hand is also looked for
+        afresh in the whole cloud (the initialisation) and the more confident
+        of the two fits on the hand it finds is kept: a fit that drifted
+        (None: never). The same happens when the d_max filter keeps less than
+        0.6 times the points it kept in the last frame: a hand that moved
+        farther than ``d_max`` since then.
     inlier_mm : float
         Distance defining the confidence's inliers (mm).
     init_iter : int
@@ -117,6 +124,7 @@ class TrackerSettings:
     escape_below: float = 0.9
     escape_relative: float = 0.95
     lost_below: float = 0.2
+    reinit_below: float | None = 0.5
     inlier_mm: float = 5.0
     init_iter: int = 25
     init_points: int = 3000
@@ -153,8 +161,8 @@ class FrameOutput:
     n_points : int
         Cloud points fitted (after filtering and subsampling).
     status : str
-        'init', 'tracked', 'escaped', 'sized' (the hand's size was just
-        calibrated), 'lost' or 'empty'.
+        'init', 'tracked', 'escaped', 'reinit' (found afresh after a poor
+        fit), 'sized' (the hand's size was just calibrated), 'lost' or 'empty'.
     """
 
     params: np.ndarray
@@ -235,6 +243,8 @@ class Tracker:
         self._prev2 = None
         self._lost = True
         self._recent = []             # confidences of the last frames
+        self._init_points = np.zeros((0, 3))  # the hand the last initialisation found
+        self._kept = None             # points the d_max filter kept in the last frame
 
     def _build(self, hand):
         """The models of ``hand``."""
@@ -267,7 +277,6 @@ class Tracker:
         self._build(est.hand)
         params = _from_full26(self.variant, est.poses[-1])
         self._samples = self._surface(self.variant.model, params)
-        self._prev2 = None
         return params
 
     # -- helpers -------------------------------------------------------------
@@ -336,16 +345,20 @@ class Tracker:
         Returns
         -------
         params : ndarray
-            The fitted variant's model pose.
+            The fitted variant's model pose (None when no hand was found).
         energy : float
         n_iter : int
         n_points : int
+            The hand's points found in the cloud.
+        confidence : float
+            The fit's confidence on those points.
         """
         seg = segment_hand(points, colors, self.viewpoint, self.skin, self.hand_length)
         P = np.asarray(points, dtype=float)[seg.mask]
         if len(P) < 50:
-            return None, np.inf, 0, len(P)
+            return None, np.inf, 0, len(P), 0.0
         Pi = self._subset(P, self.settings.init_points)
+        self._init_points = Pi
         it = self.settings.init_iter
         stages = [make_variant("6", self.hand), make_variant("9", self.hand)]
         target = self.variant
@@ -374,7 +387,7 @@ class Tracker:
             conf = self.confidence(target.model, res.params_full, Pc, samples)
             if best[0] is None or conf > best[3]:
                 best = (res.params_full, res.energy, n_iter, conf)
-        return best[0], best[1], best[2], len(P)
+        return best[0], best[1], best[2], len(P), best[3]
 
     # -- tracking -----------------------------------------------------------
     def step(self, points, colors=None) -> FrameOutput:
@@ -397,11 +410,13 @@ class Tracker:
         nan26 = np.full(26, np.nan)
         empty = FrameOutput(nan26, np.full(self.variant.n_free, np.nan), np.full((21, 3), np.nan))
         if len(points) < 50:
+            # the hand left the view: it may come back anywhere
+            self._lost = True
             empty.time_ms = (time.perf_counter() - t0) * 1e3
             return empty
         status = "tracked"
         if self._lost or self._prev is None:
-            params, energy, n_iter, _ = self.initialise(points, colors)
+            params, energy, n_iter, _, _ = self.initialise(points, colors)
             if params is None:
                 empty.time_ms = (time.perf_counter() - t0) * 1e3
                 return empty
@@ -427,6 +442,10 @@ class Tracker:
             if skin is not None and skin.mean() >= s.skin_min_fraction:
                 keep[np.flatnonzero(keep)[~skin]] = False
         P = points[keep]
+        # a hand that moved beyond d_max leaves most of its points behind the filter
+        n_kept = len(P)
+        dropped = status != "init" and self._kept is not None and n_kept < 0.6 * self._kept
+        self._kept = n_kept
         P = self._subset(P, s.max_points)
         if len(P) < 50:
             self._lost = True
@@ -446,6 +465,21 @@ class Tracker:
                 c2 = self.confidence(model, r2.params_full, P, self._samples)
                 if c2 > conf:
                     res, conf, status = r2, c2, "escaped"
+        if s.reinit_below is not None and (conf < s.reinit_below or dropped):
+            # still poor: the hand may have moved beyond d_max, or the fit drifted;
+            # find it afresh in the whole cloud and keep whichever is more confident
+            params, energy, it2, _, c2 = self.initialise(points, colors)
+            n_iter += it2
+            # judge both fits on the same points: the hand the initialisation found
+            seg_points = self._init_points
+            c_track = (self.confidence(model, res.params_full, seg_points, self._samples)
+                       if params is not None else 1.0)
+            if params is not None and c2 > c_track + 0.05:
+                self._samples = self._surface(model, params)
+                res = replace(res, params_full=params,
+                              params_free=self.variant.from_full(params), energy=energy,
+                              e1=float("nan"), e2=float("nan"))
+                conf, status = c2, "reinit"
         self._recent = (self._recent + [conf])[-15:]
         self._lost = conf < s.lost_below
         if self._lost:
@@ -456,7 +490,9 @@ class Tracker:
             model = self.variant.model
             conf = self.confidence(model, params, P, self._samples)
             status = "sized"
-        self._prev2, self._prev = self._prev, res.params_full
+        # after a jump (re-initialised, or the hand re-sized) there is no velocity
+        restarted = status in ("reinit", "sized")
+        self._prev2, self._prev = (None if restarted else self._prev), res.params_full
         full26 = _to_full26(self.variant, res.params_full)
         return FrameOutput(
             params=full26, free=res.params_free, joints=self.full_model.joints(full26),
