@@ -332,8 +332,11 @@ def reconstruct(seq, out, stereo, depth):
               "instead of a constant-velocity prediction.")
 @click.option("--calibrate-size", is_flag=True, help="Estimate the hand's size from the first "
               "confident frames, then track with the sized hand.")
+@click.option("--smoothing", type=float, default=0.0, show_default=True,
+              help="Weight of the temporal prior toward each frame's predicted pose (0: off; "
+              "0.5 smooths noisy stereo tracks).")
 def track(seq, out, hand, model, source, stereo, k, d_max, max_iter, max_points, robust,
-          no_escape, no_predict, calibrate_size):
+          no_escape, no_predict, calibrate_size, smoothing):
     """Track the hand through the sequence SEQ and write OUT/joints.csv, poses.csv,
     summary.json."""
     from dataclasses import replace
@@ -349,12 +352,14 @@ def track(seq, out, hand, model, source, stereo, k, d_max, max_iter, max_points,
         changes["K"] = k
     if max_iter is not None:
         changes["max_iter"] = max_iter
+    if smoothing < 0:
+        raise InputError(f"must be >= 0, got {smoothing}", field="--smoothing")
     if robust is not None:
         changes["robust"] = robust
     fit = replace(fit, **changes)
     settings = TrackerSettings(model=model, fit=fit, d_max=d_max, max_points=max_points,
                                escape=not no_escape, predict=not no_predict,
-                               calibrate_size=calibrate_size)
+                               calibrate_size=calibrate_size, smoothing=smoothing)
     summary = track_sequence(seq, out, hand_path=hand, settings=settings, source=source,
                              stereo_method=stereo)
     click.echo(f"tracked {summary['frames_fitted']}/{summary['frames']} frames "

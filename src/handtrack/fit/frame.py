@@ -259,7 +259,7 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
 
 
 def build_objective(model, points, start_params, settings: FitSettings,
-                    samples: SurfaceSamples | None, viewpoint) -> Objective:
+                    samples: SurfaceSamples | None, viewpoint, extra_terms=()) -> Objective:
     """The objective ``fit_frame`` minimises, for a cloud and a start pose.
 
     E2's distance field is built here from the cloud, once; the visible model
@@ -282,11 +282,15 @@ def build_objective(model, points, start_params, settings: FitSettings,
         mask = visible_samples(model, start_params, samples, viewpoint, s.visibility)
         terms.append(ModelToCloud(samples, fld, mask=mask, robust_mm=robust))
         weights.append(1.0 - s.K)
+    for term, w in extra_terms:  # more terms (a temporal prior, ...) beside E1 and E2
+        terms.append(term)
+        weights.append(float(w))
     return Objective(terms, weights)
 
 
 def fit_frame(variant, points, init_full_params, settings: FitSettings | None = None,
-              model_samples: SurfaceSamples | None = None, viewpoint=None) -> FrameResult:
+              model_samples: SurfaceSamples | None = None, viewpoint=None,
+              extra_terms=()) -> FrameResult:
     """Fit the model to one cloud from a start pose.
 
     Parameters
@@ -304,6 +308,9 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         per sequence with :func:`model_surface_samples` and pass them).
     viewpoint : array_like, shape (3,), optional
         Camera centre for E2's visibility; ``settings.viewpoint`` when None.
+    extra_terms : sequence of (term, weight)
+        More energy terms (each with ``name``, ``__len__`` and ``residuals``
+        like E1's), e.g. :class:`handtrack.fit.prior.TemporalPrior`.
 
     Returns
     -------
@@ -317,7 +324,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         raise ValueError("the cloud is empty")
     a0 = np.asarray(init_full_params, dtype=np.float64).reshape(model.n_params)
     vp = s.viewpoint if viewpoint is None else viewpoint
-    obj = build_objective(model, pts, a0, s, model_samples, vp)
+    obj = build_objective(model, pts, a0, s, model_samples, vp, extra_terms)
 
     def project(x):
         x = variant.project(x)
@@ -372,7 +379,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
                                        damping0=s.damping0)
             x0 = expand(res1.x)
             n_iter, n_eval = res1.n_iter, res1.n_eval
-    e2 = obj.terms[1] if len(obj.terms) > 1 else None
+    e2 = next((t for t in obj.terms if t.name == "e2"), None)
     mask = e2.mask if e2 is not None else None
     for k in range(s.visibility_passes):
         if k > 0:

@@ -78,6 +78,10 @@ class TrackerSettings:
     predict : bool
         Start each frame from a constant-velocity prediction instead of the
         previous pose.
+    smoothing : float
+        Weight of the temporal prior (:class:`handtrack.fit.prior.TemporalPrior`)
+        pulling each frame's pose toward its prediction, beside E1 and E2
+        (0: none).
     escape : bool
         Relaunch poor fits from shifted-finger poses (report Fig. 18).
     escape_below : float
@@ -120,6 +124,7 @@ class TrackerSettings:
     skin_min_fraction: float = 0.3
     max_points: int = 10000
     predict: bool = True
+    smoothing: float = 0.0
     escape: bool = True
     escape_below: float = 0.9
     escape_relative: float = 0.95
@@ -318,11 +323,11 @@ class Tracker:
             return s.escape_below
         return min(s.escape_below, s.escape_relative * float(np.median(self._recent)))
 
-    def _fit(self, variant, points, start, samples, max_iter=None):
+    def _fit(self, variant, points, start, samples, max_iter=None, extra_terms=()):
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
         return fit_frame(variant, points, start, fs, model_samples=samples,
-                         viewpoint=self.viewpoint)
+                         viewpoint=self.viewpoint, extra_terms=extra_terms)
 
     def start_from(self, params) -> None:
         """Track on from a known pose (a manual first frame, as in the report).
@@ -452,7 +457,12 @@ class Tracker:
             empty.time_ms = (time.perf_counter() - t0) * 1e3
             empty.status = "lost"
             return empty
-        res = self._fit(self.variant, P, start, self._samples)
+        prior = ()
+        if s.smoothing > 0 and status == "tracked":
+            from handtrack.fit.prior import TemporalPrior
+
+            prior = ((TemporalPrior(start), s.smoothing),)
+        res = self._fit(self.variant, P, start, self._samples, extra_terms=prior)
         n_iter += res.iterations
         conf = self.confidence(model, res.params_full, P, self._samples)
         if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
