@@ -127,7 +127,7 @@ class TrackerSettings:
     smoothing: float = 0.0
     escape: bool = True
     escape_below: float = 0.9
-    escape_relative: float = 0.95
+    escape_relative: float = 0.9
     lost_below: float = 0.2
     reinit_below: float | None = 0.5
     inlier_mm: float = 5.0
