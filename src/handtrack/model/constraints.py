@@ -155,16 +155,15 @@ class LinearCoupling:
         F = self.n_free
         lo = np.full(F, -np.inf)
         hi = np.full(F, np.inf)
-        rows, cols = np.nonzero(self.A)
-        for j, i in zip(rows, cols, strict=True):
-            a = self.A[j, i]
-            with np.errstate(invalid="ignore"):
-                u = (lower[j] - self.b[j]) / a
-                v = (upper[j] - self.b[j]) / a
-            if a < 0:
-                u, v = v, u
-            lo[i] = max(lo[i], u)
-            hi[i] = min(hi[i], v)
+        rows, cols = np.nonzero(self.A)  # vectorised: this runs after every LM step
+        a = self.A[rows, cols]
+        with np.errstate(invalid="ignore"):
+            u = (lower[rows] - self.b[rows]) / a
+            v = (upper[rows] - self.b[rows]) / a
+        neg = a < 0
+        u[neg], v[neg] = v[neg], u[neg]
+        np.maximum.at(lo, cols, u)
+        np.minimum.at(hi, cols, v)
         bad = lo > hi
         if np.any(bad):
             mid = 0.5 * (lo[bad] + hi[bad])
