@@ -481,10 +481,8 @@ class Tracker:
             params, energy, it2, _, c2 = self.initialise(points, colors)
             n_iter += it2
             # judge both fits on the same points: the hand the initialisation found
-            seg_points = self._init_points
-            c_track = (self.confidence(model, res.params_full, seg_points, self._samples)
-                       if params is not None else 1.0)
-            if params is not None and c2 > c_track + 0.05:
+            if params is not None and c2 > 0.05 + self.confidence(
+                    model, res.params_full, self._init_points, self._samples):
                 self._samples = self._surface(model, params)
                 res = replace(res, params_full=params,
                               params_free=self.variant.from_full(params), energy=energy,
@@ -496,7 +494,7 @@ class Tracker:
             status = "lost"
         params = self._maybe_calibrate(P, res.params_full, conf)
         if params is not res.params_full:  # the hand was just sized: its refitted pose
-            res.params_full = params
+            res = replace(res, params_full=params, params_free=self.variant.from_full(params))
             model = self.variant.model
             conf = self.confidence(model, params, P, self._samples)
             status = "sized"
