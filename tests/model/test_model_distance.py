@@ -259,3 +259,27 @@ def test_parallel_kernel_gives_the_same_numbers():
     np.testing.assert_array_equal(gp, g)
     np.testing.assert_array_equal(Jp, J)
     np.testing.assert_array_equal(model.distance(X, a, parallel=True), d)
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_three_ellipsoid_palm_derivatives_and_kinematics(side):
+    """The palm as three ellipsoids (report 3.2's "more ellipsoids"): same joints, exact
+    derivatives, and a palm as thick at its sides as in its middle."""
+    hand = default_hand(side)
+    one, three = HandModel.full(hand), HandModel.full(hand, palm_ellipsoids=3)
+    assert (one.n_ellipsoids, three.n_ellipsoids) == (16, 18)
+    a = random_pose(three, RNG)
+    np.testing.assert_array_equal(three.joints(a), one.joints(a))
+    X = points_near(three, a, 300, RNG)
+    relg, relJ, keep = fd_jacobian_check(three, a, X)
+    assert keep.sum() > 200
+    assert relg.max() < 1e-5 and relJ.max() < 1e-5
+    # thickness through the palm near its radial edge (toward the index MCP): along the palm's
+    # normal, the surface is farther out with three ellipsoids than with one
+    z = np.linspace(-30.0, 30.0, 601)
+    rest = hand.joint("index_mcp") * np.array([0.6, 0.85, 1.0])
+    line = rest + np.outer(z, [0.0, 0.0, 1.0])
+    a0 = one.zero_pose()
+    inside1 = np.ptp(z[one.distance(line, a0) < 0])
+    inside3 = np.ptp(z[three.distance(line, a0) < 0])
+    assert inside3 > inside1 + 4.0, (inside1, inside3)

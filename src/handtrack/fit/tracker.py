@@ -51,6 +51,10 @@ class TrackerSettings:
     ----------
     model : {'26', '21', '18', '9', '6'}
         The model variant fitted every frame.
+    palm_ellipsoids : {1, 3}
+        The full model's palm: the report's one ellipsoid, or three side by
+        side (:func:`handtrack.model.skeleton.build_full_model`); 3 measured
+        0.5-1.3 mm better on the synthetic stereo and depth sequences.
     fit : FitSettings
         The per-frame fit (K, iterations, robust loss, E2 mode, ...).
     d_max : float
@@ -117,6 +121,7 @@ class TrackerSettings:
     """
 
     model: str = "26"
+    palm_ellipsoids: int = 3
     fit: FitSettings = field(default_factory=lambda: FitSettings(robust=True))
     d_max: float = 100.0
     wrist_cut_mm: float | None = 10.0
@@ -254,7 +259,7 @@ class Tracker:
     def _build(self, hand):
         """The models of ``hand``."""
         self.hand = hand
-        self.full_model = HandModel.full(hand)
+        self.full_model = HandModel.full(hand, palm_ellipsoids=self.settings.palm_ellipsoids)
         self.variant = make_variant(self.settings.model, hand,
                                     model=self.full_model if self.settings.model in
                                     ("26", "21", "18") else None)

@@ -72,9 +72,10 @@ class HandModel:
 
     # -- construction -------------------------------------------------------
     @classmethod
-    def full(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM) -> "HandModel":
-        """The 26-DOF hand with 16 ellipsoids."""
-        return cls(build_full_model(hand, blend=blend), hand)
+    def full(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
+             palm_ellipsoids: int = 1) -> "HandModel":
+        """The 26-DOF hand with 16 ellipsoids (18 with ``palm_ellipsoids=3``)."""
+        return cls(build_full_model(hand, blend=blend, palm_ellipsoids=palm_ellipsoids), hand)
 
     @classmethod
     def glove(cls, hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM) -> "HandModel":

@@ -224,7 +224,8 @@ def _finish(param_names, lower, upper, bone_names, parent, origin, bone_dofs, do
 
 
 def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
-                     limits: tuple[np.ndarray, np.ndarray] | None = None) -> ArticulatedModel:
+                     limits: tuple[np.ndarray, np.ndarray] | None = None,
+                     palm_ellipsoids: int = 1) -> ArticulatedModel:
     """The report's full hand: 26 DOF, 16 ellipsoids (report 3.1-3.2).
 
     Parameters
@@ -236,7 +237,18 @@ def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
     limits : (lower, upper), optional
         Per-parameter limits, shape (26,) each; default
         :func:`handtrack.model.limits.default_limits`.
+    palm_ellipsoids : {1, 3}
+        1: the report's single palm ellipsoid. 3: the palm as three
+        ellipsoids side by side on the palm bone (report 3.2: "it is possible
+        to attach more ellipsoids to the skeleton in order to have a better
+        model"), each as long and thick as the single one and half as wide,
+        at the middle and half a palm-width either side. A palm is nearly as
+        thick at its sides as in its middle; one ellipsoid is not, and a fit
+        slides and sinks the model to make up for it (see the tracker).
+        Ellipsoids 16 and 17 are the radial and ulnar ones.
     """
+    if palm_ellipsoids not in (1, 3):
+        raise ValueError(f"palm_ellipsoids must be 1 or 3, got {palm_ellipsoids}")
     from handtrack.model.limits import default_limits
 
     P = len(PARAM_NAMES)
@@ -292,9 +304,25 @@ def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
     for b in range(1, 16):
         links[b].append(int(parent[b]))
         links[int(parent[b])].append(b)
+    ell_bone = np.arange(16)
+    if palm_ellipsoids == 3:
+        c, axes, half = ell_center[0].copy(), ell_axes[0], ell_half[0].copy()
+        side = half * np.array([1.0, 0.5, 1.0])
+        offset = axes[:, 1] * 0.5 * half[1]  # the palm frame's y: toward the thumb
+        ell_bone = np.r_[ell_bone, 0, 0]
+        ell_center = np.vstack([ell_center, c + offset, c - offset])
+        ell_axes = np.concatenate([ell_axes, axes[None], axes[None]])
+        ell_half = np.vstack([ell_half, side, side])
+        ell_half[0] = side
+        chains = list(links[0])  # each palm part blends with the others and every chain
+        links += [[], []]
+        for e in (0, 16, 17):
+            links[e] = chains + [x for x in (0, 16, 17) if x != e]
+        for b in chains:
+            links[b] = links[b] + [16, 17]
     lower, upper = default_limits() if limits is None else limits
     return _finish(PARAM_NAMES, lower, upper, bone_names, parent, origin, bone_dofs, dof_axis,
-                   np.arange(16), ell_center, ell_axes, ell_half, links, joint_bone, rest,
+                   ell_bone, ell_center, ell_axes, ell_half, links, joint_bone, rest,
                    hand.side == "left", blend)
 
 

@@ -203,10 +203,11 @@ class TrackResult:
         return np.all(np.isfinite(self.params), axis=1)
 
     def model(self):
-        """The full hand model of ``hand.yaml``."""
+        """The full hand model the tracker fitted: ``hand.yaml`` and its palm ellipsoids."""
         from handtrack.model.hand_model import HandModel
 
-        return HandModel.full(self.hand)
+        palm = self.summary.get("settings", {}).get("palm_ellipsoids", 1)
+        return HandModel.full(self.hand, palm_ellipsoids=palm if palm in (1, 3) else 1)
 
 
 def read_result(out) -> TrackResult:
