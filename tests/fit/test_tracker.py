@@ -22,7 +22,8 @@ def hand():
 
 @pytest.fixture(scope="module")
 def model(hand):
-    return HandModel.full(hand)
+    """The tracker's own model: clouds "sampled from the model itself"."""
+    return HandModel.full(hand, palm_ellipsoids=TrackerSettings().palm_ellipsoids)
 
 
 @pytest.fixture(scope="module")
@@ -139,11 +140,17 @@ def test_confidence_is_low_when_the_model_is_elsewhere(hand, model, surface):
     tracker = Tracker(hand, TrackerSettings())
     samples = tracker._surface(model, a)
     good = tracker.confidence(model, a, cloud, samples)
-    off = a.copy()
-    off[0] += 40.0
-    bad = tracker.confidence(model, off, cloud, samples)
+
+    def off(axis, mm):
+        b = a.copy()
+        b[axis] += mm
+        return tracker.confidence(model, b, cloud, samples)
+
     assert good > 0.9
-    assert bad < 0.3
+    # sideways a shifted hand still half overlaps its cloud; in depth it does not
+    assert off(0, 40.0) < 0.4 and off(1, 40.0) < 0.4
+    assert off(0, 60.0) < 0.2
+    assert off(2, 40.0) < 0.05
 
 
 def test_empty_cloud_gives_an_unfitted_frame(hand):
