@@ -245,14 +245,16 @@ def _sampling_pose(model) -> np.ndarray:
 class _Problem:
     """The frames, the input hand and the fits of trial hands."""
 
-    def __init__(self, clouds, hand, poses, viewpoint, variant, settings, e2_cut_mm=None):
+    def __init__(self, clouds, hand, poses, viewpoint, variant, settings, e2_cut_mm=None,
+                 palm_ellipsoids=1):
         self.e2_cut_mm = e2_cut_mm
+        self.palm = palm_ellipsoids
         self.clouds = clouds
         self.hand = hand
         self.viewpoint = viewpoint
         self.variant = variant
         self.settings = settings
-        v0 = make_variant(variant, hand)
+        v0 = make_variant(variant, hand, palm_ellipsoids=palm_ellipsoids)
         self.full = v0.model.n_params == len(PARAM_INDEX)
         self.samples = samples_in_front(
             model_surface_samples(v0.model, _sampling_pose(v0.model),
@@ -270,7 +272,7 @@ class _Problem:
         per-digit energies (5,).
         """
         h = sized_hand(self.hand, scale, k)
-        var = make_variant(self.variant, h)
+        var = make_variant(self.variant, h, palm_ellipsoids=self.palm)
         if fresh_samples:
             smp = samples_in_front(
                 model_surface_samples(var.model, _sampling_pose(var.model),
@@ -292,7 +294,8 @@ class _Problem:
 
     def label_cloud(self, scale, k, poses):
         """Fix each cloud point to the digit of its closest bone at the given hand and poses."""
-        var = make_variant(self.variant, sized_hand(self.hand, scale, k))
+        var = make_variant(self.variant, sized_hand(self.hand, scale, k),
+                           palm_ellipsoids=self.palm)
         bone_digit = _bone_digit()
         self._labels = [bone_digit[var.model.attach(c, a)[1]]
                         for c, a in zip(self.clouds, poses, strict=True)]
@@ -432,7 +435,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                        scale_bounds=(0.8, 1.25), finger_bounds=(0.85, 1.15),
                        n_points: int = 3000, settings: FitSettings | None = None,
                        n_rounds: int = 2, n_grid: int = 7, xtol: float = 0.002,
-                       seed: int = 0, e2_cut_mm: float | None = None) -> SizeEstimate:
+                       seed: int = 0, e2_cut_mm: float | None = None,
+                       palm_ellipsoids: int = 1) -> SizeEstimate:
     """Estimate a hand's size from a few frames' clouds and rough poses.
 
     Parameters
@@ -473,6 +477,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         Leave out of E2 the model points behind the forearm cut at this x of
         the rest hand (:mod:`handtrack.fit.forearm_cut`), for clouds cut there.
 
+    palm_ellipsoids : {1, 3}
+        The palm of the full models fitted (as the tracker's).
     Returns
     -------
     SizeEstimate
@@ -524,7 +530,7 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     if fingers and n_params != len(PARAM_INDEX):
         raise ValueError(f"per-finger scales need a full-hand variant (26, 21, 18), "
                          f"got {variant!r}")
-    prob = _Problem(sub, hand, poses, vp, variant, s, e2_cut_mm)
+    prob = _Problem(sub, hand, poses, vp, variant, s, e2_cut_mm, palm_ellipsoids)
 
     ones = np.ones(len(DIGITS))
     energy_before, poses_before, _ = prob.fit(1.0, ones, prob.poses, fresh_samples=True)

@@ -282,7 +282,7 @@ class Tracker:
         poses = [_to_full26(self.variant, p) for _, p in self._calib]
         est = estimate_hand_size(clouds, self.hand, poses, viewpoint=self.viewpoint,
                                  variant=name, fingers=s.calibrate_fingers,
-                                 e2_cut_mm=s.wrist_cut_mm)
+                                 e2_cut_mm=s.wrist_cut_mm, palm_ellipsoids=s.palm_ellipsoids)
         self.size_estimate = est
         self._build(est.hand)
         params = _from_full26(self.variant, est.poses[-1])

@@ -184,7 +184,8 @@ def make_variant(name: str, hand: HandMeasurements, *, model: HandModel | None =
                  thumb_ip_ratio: float = THUMB_IP_MCP_RATIO,
                  spread_coeffs=SPREAD_COEFFS, dependent: bool = True,
                  abd_full_deg: float = ABD_FULL_DEG,
-                 abd_zero_deg: float = ABD_ZERO_DEG) -> ModelVariant:
+                 abd_zero_deg: float = ABD_ZERO_DEG,
+                 palm_ellipsoids: int = 1) -> ModelVariant:
     """Build a variant of :data:`VARIANT_NAMES` for ``hand``.
 
     Parameters
@@ -207,6 +208,8 @@ def make_variant(name: str, hand: HandMeasurements, *, model: HandModel | None =
     abd_full_deg, abd_zero_deg : float
         Their law: full range up to ``abd_full_deg`` of MCP flexion, none from
         ``abd_zero_deg`` (linear in between).
+    palm_ellipsoids : {1, 3}
+        The palm of a full model built here (:func:`handtrack.model.skeleton.build_full_model`).
     """
     name = str(name)
     if name not in VARIANT_NAMES:
@@ -223,7 +226,7 @@ def make_variant(name: str, hand: HandMeasurements, *, model: HandModel | None =
         return ModelVariant(name, model, LinearCoupling.identity(model.param_names),
                             MinMaxConstraint(lo, hi))
     if model is None:
-        model = HandModel.full(hand, blend=blend)
+        model = HandModel.full(hand, blend=blend, palm_ellipsoids=palm_ellipsoids)
     if model.n_params != len(PARAM_NAMES):
         raise ValueError(f"variant {name} needs the full model (26 parameters), got one with "
                          f"{model.n_params}")
