@@ -41,9 +41,8 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fit"))
 
-from fit_cloud_sampler import sample_visible_cloud  # noqa: E402
+from fit_cloud_sampler import far_start, sample_visible_cloud  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
 
 from handtrack.fit.frame import (  # noqa: E402
     FitSettings,
@@ -209,17 +208,6 @@ def main():
 
     if args.accuracy:
         accuracy_tables(v26, poses, clouds, samples, quick=args.quick)
-
-
-def far_start(model, a, rng):
-    b = a.copy()
-    d = rng.normal(size=3)
-    b[:3] += 15.0 * d / np.linalg.norm(d)
-    ax = rng.normal(size=3)
-    ax /= np.linalg.norm(ax)
-    b[3:6] = (Rotation.from_rotvec(np.radians(15) * ax) * Rotation.from_rotvec(a[3:6])).as_rotvec()
-    b[6:] += np.radians(20.0) * rng.choice([-1.0, 1.0], size=b.size - 6)
-    return np.clip(b, model.lower, model.upper)
 
 
 def accuracy_tables(v26, poses, clouds, samples, quick=False):

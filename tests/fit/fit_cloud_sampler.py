@@ -9,6 +9,7 @@ Uses only ``handtrack.model`` and scikit-image.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from skimage.measure import marching_cubes
 
 
@@ -87,3 +88,15 @@ def sample_visible_cloud(model, params, n: int = 10000, noise_mm: float = 1.0, s
         X = X[keep(X)]
     X = X[rng.choice(len(X), size=min(n, len(X)), replace=False)]
     return X + rng.normal(0.0, noise_mm, X.shape)
+
+
+def far_start(model, a, rng):
+    """15 mm, 15 degrees of global rotation and 20 degrees on every joint away, clipped."""
+    b = a.copy()
+    d = rng.normal(size=3)
+    b[:3] += 15.0 * d / np.linalg.norm(d)
+    ax = rng.normal(size=3)
+    ax /= np.linalg.norm(ax)
+    b[3:6] = (Rotation.from_rotvec(np.radians(15) * ax) * Rotation.from_rotvec(a[3:6])).as_rotvec()
+    b[6:] += np.radians(20.0) * rng.choice([-1.0, 1.0], size=b.size - 6)
+    return np.clip(b, model.lower, model.upper)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from fit_cloud_sampler import sample_visible_cloud
+from fit_cloud_sampler import far_start, sample_visible_cloud
 from scipy.spatial.transform import Rotation
 
 from handtrack.fit.frame import (
@@ -37,19 +37,6 @@ POSES = {
 }
 
 
-def far_start(variant, a, rng):
-    """15 mm, 15 degrees of global rotation and 20 degrees on every joint away, clipped."""
-    m = variant.model
-    b = a.copy()
-    d = rng.normal(size=3)
-    b[:3] += 15.0 * d / np.linalg.norm(d)
-    ax = rng.normal(size=3)
-    ax /= np.linalg.norm(ax)
-    b[3:6] = (Rotation.from_rotvec(np.radians(15) * ax) * Rotation.from_rotvec(a[3:6])).as_rotvec()
-    b[6:] += np.radians(20.0) * rng.choice([-1.0, 1.0], size=b.size - 6)
-    return np.clip(b, m.lower, m.upper)
-
-
 @pytest.fixture(scope="module")
 def scenes(variant):
     m = variant.model
@@ -69,7 +56,7 @@ def joint_error(variant, a, b):
 def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
     a, cloud, samples = scenes[name]
     rng = np.random.default_rng(100 + list(POSES).index(name))
-    start = far_start(variant, a, rng)
+    start = far_start(variant.model, a, rng)
     assert joint_error(variant, start, a).mean() > 15.0  # really far
     res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, rigid_iter=5),
                     model_samples=samples, viewpoint=(0, 0, 0))
@@ -86,7 +73,7 @@ def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
 
 def test_edt_distance_map_also_recovers(variant, scenes):
     a, cloud, samples = scenes["open"]
-    start = far_start(variant, a, np.random.default_rng(7))
+    start = far_start(variant.model, a, np.random.default_rng(7))
     res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, rigid_iter=5,
                                                           e2_mode="edt"),
                     model_samples=samples)
