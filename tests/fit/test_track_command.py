@@ -68,7 +68,15 @@ def test_track_with_the_glove_model_reports_26_parameters(cloud_sequence, tmp_pa
     assert res.exit_code == 0, res.output
     header, rows = read_table_csv(out / "poses.csv")
     assert rows[0][1] == "9"
+    from handtrack.model.variants import glove_to_full
+
+    free = header.index("free:fingers_flex")
+    assert header[free - 6:free + 3] == [f"free:{n}" for n in
+                                         ("tx", "ty", "tz", "rx", "ry", "rz", "fingers_flex",
+                                          "thumb_flex", "thumb_abd")]
+    a9 = np.array([float(x) for x in rows[0][free - 6:free + 3]])
     a = np.array([float(x) for x in rows[0][2:28]])
+    np.testing.assert_allclose(glove_to_full(a9), a, atol=1e-9)  # the 26 come from the 9
     # the glove bends the four fingers together: equal MCP flexions
     mcp = [a[PARAM_NAMES.index(f"{f}_mcp_flex")] for f in ("index", "middle", "ring", "little")]
     assert np.ptp(mcp) == 0.0

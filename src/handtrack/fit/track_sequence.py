@@ -8,7 +8,8 @@ its clouds, and writes into ``OUT/``:
   a frame that could not be fitted has its 21 rows with empty x, y, z;
 * ``poses.csv``: ``frame, model``, the 26 full-model parameters
   (:data:`handtrack.model.skeleton.PARAM_NAMES`, mm and radians), then
-  ``energy, iterations, time_ms, confidence, status, points``;
+  ``energy, iterations, time_ms, confidence, status, points``, then, for a
+  variant with fewer free parameters, their values (``free:<name>``);
 * ``summary.json``: frames, frames_fitted, median_ms_per_frame,
   points_per_frame (median, after filtering), the source, the settings;
 * ``hand.yaml``: the hand measurements used.
@@ -97,8 +98,14 @@ def open_frames(seq, source: str = "auto", stereo_method: str = "sgbm"):
     return source, gen_clouds()
 
 
-def write_results(out: Path, outputs: list[tuple[int, FrameOutput]], hand, summary: dict):
-    """Write joints.csv, poses.csv, summary.json and hand.yaml into ``out`` (atomically)."""
+def write_results(out: Path, outputs: list[tuple[int, FrameOutput]], hand, summary: dict,
+                  free_names: tuple = ()):
+    """Write joints.csv, poses.csv, summary.json and hand.yaml into ``out`` (atomically).
+
+    ``free_names``: the fitted variant's free parameters when they are not the
+    26 of the full model ('21', '18', '9', '6'); poses.csv then ends with
+    their values, as columns ``free:<name>``.
+    """
     out.mkdir(parents=True, exist_ok=True)
     frames = np.array([f for f, _ in outputs], dtype=int)
     joints = np.array([o.joints for _, o in outputs]).reshape(-1, 21, 3)
@@ -108,9 +115,12 @@ def write_results(out: Path, outputs: list[tuple[int, FrameOutput]], hand, summa
     rows = []
     for f, o in outputs:
         params = list(o.params) if o.fitted else [None] * len(PARAM_NAMES)
+        free = list(o.free) if o.fitted else [None] * len(free_names)
         rows.append([f, summary["settings"]["model"], *params, o.energy, o.iterations,
-                     round(o.time_ms, 3), o.confidence, o.status, o.n_points])
-    write_table_csv(out / "poses.csv", ["frame", "model", *PARAM_NAMES, *POSES_EXTRA], rows)
+                     round(o.time_ms, 3), o.confidence, o.status, o.n_points,
+                     *(free if free_names else [])])
+    write_table_csv(out / "poses.csv", ["frame", "model", *PARAM_NAMES, *POSES_EXTRA,
+                                        *(f"free:{n}" for n in free_names)], rows)
     write_hand(hand, out / "hand.yaml")
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
 
@@ -198,5 +208,7 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
         if tracker.size_estimate is not None:
             summary["hand_scale"] = tracker.size_estimate.scale
             summary["finger_scales"] = tracker.size_estimate.finger_scales
-        write_results(out, outputs, tracker.hand, summary)
+        v = tracker.variant
+        free_names = () if tuple(v.free_names) == tuple(PARAM_NAMES) else tuple(v.free_names)
+        write_results(out, outputs, tracker.hand, summary, free_names)
     return summary
