@@ -907,6 +907,14 @@ def _scaled_axes(H):
     return IH, IH2, Rmin
 
 
+
+@njit(cache=True)
+def block_scratch(S):
+    """Scratch arrays of one block of :func:`_metaball_block` (``S`` selected ellipsoids)."""
+    return (np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK), np.empty((S, BLOCK)),
+            np.empty((S, BLOCK)), np.empty((S, BLOCK)), np.empty((S, BLOCK)),
+            np.empty((S, BLOCK)), np.empty(BLOCK), np.empty(BLOCK), np.empty((3, BLOCK)))
+
 @njit(cache=True)
 def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out, g_out, J):
     """The metaball distance (report 3.2), same values as :func:`metaball`, one core.
@@ -927,18 +935,7 @@ def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out
     closest_ellipsoid(points, C, A, H, best)
     order, start = group_points(best, E)
     IH, IH2, Rmin = _scaled_axes(H)
-    S = sel.shape[1]
-    xs = np.empty(BLOCK)
-    ys = np.empty(BLOCK)
-    zs = np.empty(BLOCK)
-    DE = np.empty((S, BLOCK))
-    GX = np.empty((S, BLOCK))
-    GY = np.empty((S, BLOCK))
-    GZ = np.empty((S, BLOCK))
-    W = np.empty((S, BLOCK))
-    DM = np.empty(BLOCK)
-    SS = np.empty(BLOCK)
-    GB = np.empty((3, BLOCK))
+    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB = block_scratch(sel.shape[1])
     for g in range(E):
         for j0 in range(start[g], start[g + 1], BLOCK):
             m = min(BLOCK, start[g + 1] - j0)

@@ -18,6 +18,7 @@ from handtrack.model.kernels import (
     _closest_setup,
     _metaball_block,
     _scaled_axes,
+    block_scratch,
     group_points,
 )
 
@@ -69,17 +70,7 @@ def _metaball_blocks_parallel(points, order, start, C, A, H, prep, bone_dofs, tw
         g = task_g[t]
         j0 = task_j0[t]
         m = min(BLOCK, start[g + 1] - j0)
-        xs = np.empty(BLOCK)
-        ys = np.empty(BLOCK)
-        zs = np.empty(BLOCK)
-        DE = np.empty((S, BLOCK))
-        GX = np.empty((S, BLOCK))
-        GY = np.empty((S, BLOCK))
-        GZ = np.empty((S, BLOCK))
-        W = np.empty((S, BLOCK))
-        DM = np.empty(BLOCK)
-        SS = np.empty(BLOCK)
-        GB = np.empty((3, BLOCK))
+        xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB = block_scratch(S)
         _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb, tb_slots,
                         zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J,
                         xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB)
