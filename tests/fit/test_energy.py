@@ -84,7 +84,7 @@ def test_cloud_to_model_jacobian_matches_finite_differences(model, samples):
         assert np.quantile(np.abs(J - Jn), 0.99) < 1e-3 * np.abs(J).max()
 
 
-@pytest.mark.parametrize("mode", ["edt", "kdtree"])
+@pytest.mark.parametrize("mode", ["edt", "nearest"])
 def test_model_to_cloud_jacobian_matches_finite_differences(model, samples, mode):
     a = bent_pose(model)
     rng = np.random.default_rng(1)
@@ -133,7 +133,7 @@ def test_distance_map_close_to_the_exact_nearest_distance():
     err = d - exact
     assert np.max(np.abs(err)) < 1.8 * voxel
     assert np.mean(np.abs(err)) < 0.6 * voxel
-    # and the k-d tree field is exact
+    # and the nearest-point field is exact
     dk, gk = NearestCloudPoint(cloud)(Q)
     np.testing.assert_allclose(dk, exact, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(gk, axis=1), 1.0, atol=1e-9)

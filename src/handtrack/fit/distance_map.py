@@ -9,8 +9,9 @@ Two interchangeable fields, both called as ``field(X) -> (d, grad)``:
   interpolation. The gradient returned is the exact derivative of that
   interpolant, so residuals and Jacobians are consistent.
 * :class:`NearestCloudPoint` -- the exact distance to the nearest cloud point,
-  from a :class:`scipy.spatial.cKDTree`; the gradient is the unit vector from
-  that point.
+  from a grid of cells (:class:`handtrack.cloud.nearest.NearestGrid`, built
+  ~10x faster than a k-d tree); the gradient is the unit vector from that
+  point.
 
 >>> field = DistanceMap.from_points(cloud, voxel_mm=2.5)
 >>> d, grad = field(X)          # (M,) mm, (M, 3)
@@ -23,7 +24,8 @@ import math
 import numpy as np
 from numba import njit
 from scipy import ndimage
-from scipy.spatial import cKDTree
+
+from handtrack.cloud.nearest import NearestGrid
 
 
 @njit(cache=True, fastmath=True)
@@ -179,7 +181,7 @@ class DistanceMap:
 
 
 class NearestCloudPoint:
-    """Exact distance to the nearest point of a cloud (k-d tree).
+    """Exact distance to the nearest point of a cloud.
 
     Parameters
     ----------
@@ -189,13 +191,13 @@ class NearestCloudPoint:
 
     def __init__(self, points):
         self.points = _as_points(points)
-        # an unbalanced tree builds ~2x faster and queries as fast on clouds
-        self.tree = cKDTree(self.points, balanced_tree=False, compact_nodes=False)
+        # a grid of cells builds ~10x faster than a k-d tree and queries as fast near the cloud
+        self.grid = NearestGrid(self.points)
 
     def __call__(self, X):
         """Distance (M,) in mm and its gradient (M, 3): the unit vector from the nearest point."""
         X = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
-        d, i = self.tree.query(X)
+        d, i = self.grid.query(X)
         diff = X - self.points[i]
         with np.errstate(invalid="ignore", divide="ignore"):
             g = diff / d[:, None]
@@ -204,9 +206,12 @@ class NearestCloudPoint:
 
 
 def make_field(points, mode: str = "edt", voxel_mm: float = 2.5, margin_mm: float = 20.0):
-    """The distance field of a cloud: ``'edt'`` (:class:`DistanceMap`) or ``'kdtree'``."""
+    """The distance field of a cloud: ``'edt'`` (:class:`DistanceMap`) or ``'nearest'``.
+
+    ``'kdtree'`` is accepted for ``'nearest'`` (its name when a k-d tree did it).
+    """
     if mode == "edt":
         return DistanceMap.from_points(points, voxel_mm=voxel_mm, margin_mm=margin_mm)
-    if mode == "kdtree":
+    if mode in ("nearest", "kdtree"):
         return NearestCloudPoint(points)
-    raise ValueError(f"unknown distance mode {mode!r}: expected 'edt' or 'kdtree'")
+    raise ValueError(f"unknown distance mode {mode!r}: expected 'edt' or 'nearest'")

@@ -30,8 +30,9 @@ joint error over a 30-frame tracking sequence, and over 18 fits from starts
   accuracy on these complete clouds but keeps the far fits out of wrong
   minima and parts out of empty space (report Fig. 17,
   ``tests/fit/test_energy.py``).
-* ``e2_mode='kdtree'``: the EDT map (2.5 mm voxels) was as good (0.52 mm,
-  18/18) but building it costs 10-40 ms per frame against ~1 ms for the tree.
+* ``e2_mode='nearest'``: the EDT map (2.5 mm voxels) was as good (0.52 mm,
+  18/18) but building it costs 10-40 ms per frame against ~1 ms for a k-d
+  tree (0.1 ms for the grid of cells that replaced it).
 * ``robust=False``: Huber (10 mm) changed nothing in tracking and lost one far
   start (clouds with outliers may want it).
 * ``e1_points=5000``: on the model-shaped clouds E1 on all 10 000 points gains
@@ -86,7 +87,7 @@ class FitSettings:
         Huber loss on both terms (scale ``robust_mm``).
     robust_mm : float
         Huber scale (mm).
-    e2_mode : {'edt', 'kdtree'}
+    e2_mode : {'edt', 'nearest'}
         E2's distance to the cloud: the voxel distance map (report) or the
         exact nearest cloud point.
     voxel_mm : float
@@ -130,7 +131,7 @@ class FitSettings:
     seed: int = 0
     robust: bool = False
     robust_mm: float = 10.0
-    e2_mode: str = "kdtree"
+    e2_mode: str = "nearest"
     voxel_mm: float = 2.5
     map_margin_mm: float = 20.0
     n_model_points: int = 600
@@ -146,8 +147,10 @@ class FitSettings:
     def __post_init__(self):
         if not 0.0 <= self.K <= 1.0:
             raise ValueError(f"K must be in [0, 1], got {self.K}")
-        if self.e2_mode not in ("edt", "kdtree"):
-            raise ValueError(f"e2_mode must be 'edt' or 'kdtree', got {self.e2_mode!r}")
+        if self.e2_mode == "kdtree":  # its former name
+            self.e2_mode = "nearest"
+        if self.e2_mode not in ("edt", "nearest"):
+            raise ValueError(f"e2_mode must be 'edt' or 'nearest', got {self.e2_mode!r}")
         if self.visibility not in ("none", "normal", "occlusion"):
             raise ValueError("visibility must be 'none', 'normal' or 'occlusion', "
                              f"got {self.visibility!r}")

@@ -32,8 +32,8 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from handtrack.cloud.nearest import NearestGrid
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
 from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
@@ -312,7 +312,7 @@ class Tracker:
         X = model.attached_points(samples.local, samples.bones, params)[vis]
         if len(X) == 0:
             return 0.0
-        dist, _ = cKDTree(points).query(X, k=1, distance_upper_bound=4 * tol)
+        dist, _ = NearestGrid(points).query(X, max_distance=4 * tol)
         support = float(np.mean(dist < 2 * tol))
         return inliers * support
 

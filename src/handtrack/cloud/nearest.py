@@ -1,0 +1,264 @@
+"""Exact nearest cloud point from a uniform grid of cells.
+
+The fit's ``E2`` term asks, at every energy evaluation, for the cloud point
+nearest each of a few hundred model points, on a new cloud every frame. A
+k-d tree (:class:`scipy.spatial.cKDTree`) takes about 1 ms to build on 10 000
+points, more than the whole search; binning the points into cubic cells
+(a counting sort, about 0.1 ms) and searching outward ring by ring from the
+query's cell answers the same question exactly.
+
+Search: the cells at Chebyshev distance ``k`` from the query's cell (clamped
+into the grid) form ring ``k``; every cell of ring ``k`` lies at least
+``gap_k`` from the query along some axis, where ``gap_k`` is the smallest
+distance from the query to the far faces of the ``k - 1`` neighbourhood
+(over the directions where the ring has cells). The search stops when the
+best squared distance found is at most ``gap_k^2``: no later ring can hold a
+nearer point. When the cells visited outnumber the occupied cells (a query
+far from the cloud) it checks every occupied cell instead, scanning only
+those whose box is nearer than the best point so far.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["NearestGrid"]
+
+
+@njit(cache=True)
+def _bounds(points):
+    """Lowest and highest coordinates (3,), (3,), and whether all are finite."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    finite = True
+    for i in range(points.shape[0]):
+        for a in range(3):
+            v = points[i, a]
+            if not math.isfinite(v):
+                finite = False
+            if v < lo[a]:
+                lo[a] = v
+            if v > hi[a]:
+                hi[a] = v
+    return lo, hi, finite
+
+
+@njit(cache=True)
+def _build(points, lo, h, dims):
+    """Counting sort of the points by cell: start (ncell + 1,), sorted xyz, order."""
+    n = points.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    cell = np.empty(n, np.int64)
+    start = np.zeros(nx * ny * nz + 1, np.int64)
+    for i in range(n):
+        ix = min(max(int((points[i, 0] - lo[0]) / h), 0), nx - 1)
+        iy = min(max(int((points[i, 1] - lo[1]) / h), 0), ny - 1)
+        iz = min(max(int((points[i, 2] - lo[2]) / h), 0), nz - 1)
+        c = (iz * ny + iy) * nx + ix
+        cell[i] = c
+        start[c + 1] += 1
+    for c in range(nx * ny * nz):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    sorted_xyz = np.empty((n, 3))
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = cell[i]
+        k = fill[c]
+        fill[c] = k + 1
+        sorted_xyz[k, 0] = points[i, 0]
+        sorted_xyz[k, 1] = points[i, 1]
+        sorted_xyz[k, 2] = points[i, 2]
+        order[k] = i
+    occupied = np.flatnonzero(start[1:] > start[:-1])
+    return start, sorted_xyz, order, occupied
+
+
+@njit(cache=True)
+def _scan(start, P, c, px, py, pz, best, bi):
+    """Closer points of cell ``c`` than ``best`` (squared): the new (best, index)."""
+    for k in range(start[c], start[c + 1]):
+        dx = P[k, 0] - px
+        dy = P[k, 1] - py
+        dz = P[k, 2] - pz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < best:
+            best = d2
+            bi = k
+    return best, bi
+
+
+@njit(cache=True)
+def _query(X, start, P, occupied, lo, h, dims, max_d2, d_out, i_out):
+    """Nearest of the sorted points ``P`` to each ``X``: squared distance, sorted index."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    n_occ = occupied.shape[0]
+    box = np.empty(n_occ)
+    for q in range(X.shape[0]):
+        px, py, pz = X[q, 0], X[q, 1], X[q, 2]
+        if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
+            d_out[q] = np.inf
+            i_out[q] = -1
+            continue
+        fx = (px - lo[0]) / h
+        fy = (py - lo[1]) / h
+        fz = (pz - lo[2]) / h
+        cx = min(max(int(math.floor(fx)), 0), nx - 1)
+        cy = min(max(int(math.floor(fy)), 0), ny - 1)
+        cz = min(max(int(math.floor(fz)), 0), nz - 1)
+        best = np.inf
+        bi = -1
+        visited = 0
+        k = 0
+        brute = False
+        while True:
+            if k > 0:
+                # smallest gap from the query to ring k, over the directions it has cells
+                lb = np.inf
+                if cx + k < nx:
+                    lb = min(lb, (cx + k - fx) * h)
+                if cx - k >= 0:
+                    lb = min(lb, (fx - (cx - k + 1)) * h)
+                if cy + k < ny:
+                    lb = min(lb, (cy + k - fy) * h)
+                if cy - k >= 0:
+                    lb = min(lb, (fy - (cy - k + 1)) * h)
+                if cz + k < nz:
+                    lb = min(lb, (cz + k - fz) * h)
+                if cz - k >= 0:
+                    lb = min(lb, (fz - (cz - k + 1)) * h)
+                if lb == np.inf:
+                    break  # every cell visited
+                if lb > 0.0 and (lb * lb >= best or lb * lb > max_d2):
+                    break
+            for iz in range(max(cz - k, 0), min(cz + k, nz - 1) + 1):
+                ez = iz == cz - k or iz == cz + k
+                for iy in range(max(cy - k, 0), min(cy + k, ny - 1) + 1):
+                    base = (iz * ny + iy) * nx
+                    if ez or iy == cy - k or iy == cy + k:
+                        x0 = max(cx - k, 0)
+                        x1 = min(cx + k, nx - 1)
+                        for ix in range(x0, x1 + 1):
+                            best, bi = _scan(start, P, base + ix, px, py, pz, best, bi)
+                        visited += x1 - x0 + 1
+                    else:
+                        if cx - k >= 0:
+                            best, bi = _scan(start, P, base + cx - k, px, py, pz, best, bi)
+                        if cx + k < nx:
+                            best, bi = _scan(start, P, base + cx + k, px, py, pz, best, bi)
+                        visited += 2
+            if visited > n_occ:
+                brute = True
+                break
+            k += 1
+        if brute:
+            # far from the cloud: the occupied cells by the distance to their box,
+            # the nearest box first, then every box nearer than the best point
+            jmin = 0
+            for j in range(n_occ):
+                c = occupied[j]
+                ix = c % nx
+                iy = (c // nx) % ny
+                iz = c // (nx * ny)
+                gx = max(ix - fx, fx - (ix + 1), 0.0) * h
+                gy = max(iy - fy, fy - (iy + 1), 0.0) * h
+                gz = max(iz - fz, fz - (iz + 1), 0.0) * h
+                box[j] = gx * gx + gy * gy + gz * gz
+                if box[j] < box[jmin]:
+                    jmin = j
+            best, bi = _scan(start, P, occupied[jmin], px, py, pz, best, bi)
+            for j in range(n_occ):
+                if box[j] < best:
+                    best, bi = _scan(start, P, occupied[j], px, py, pz, best, bi)
+        if best > max_d2:
+            d_out[q] = np.inf
+            i_out[q] = -1
+        else:
+            d_out[q] = best
+            i_out[q] = bi
+
+
+class NearestGrid:
+    """The points of a cloud binned in cubic cells, for exact nearest-point queries.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        The cloud (mm), N >= 1.
+    cells_per_point : float
+        The cell edge is chosen so the grid over the cloud's box has about
+        this many cells per point (at most; fewer for flat or thin clouds,
+        whose box would otherwise need tiny cells).
+    cell_mm : float, optional
+        A fixed cell edge (mm) instead.
+
+    Attributes
+    ----------
+    points : ndarray, shape (N, 3)
+    cell_mm : float
+    dims : ndarray of int, shape (3,)
+    """
+
+    def __init__(self, points, cells_per_point: float = 2.0, cell_mm: float | None = None):
+        P = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        n = P.shape[0]
+        if n == 0:
+            raise ValueError("the cloud is empty: no nearest point to search")
+        lo, hi, finite = _bounds(P)
+        if not finite:
+            raise ValueError("the cloud holds non-finite coordinates")
+        ext = hi - lo
+        limit = max(cells_per_point * n, 1.0)
+        if cell_mm is None:
+            side = max(float(ext.max()), 1e-9)
+            vol = float(np.prod(np.maximum(ext, 1e-3 * side)))
+            h = (vol / limit) ** (1.0 / 3.0)
+            while np.prod(np.floor(ext / h) + 1.0) > limit:
+                h *= 1.25
+        else:
+            h = float(cell_mm)
+            if not h > 0:
+                raise ValueError(f"cell_mm must be > 0, got {cell_mm}")
+        self.points = P
+        self.cell_mm = float(h)
+        self.origin = lo
+        self.dims = (np.floor(ext / h) + 1).astype(np.int64)
+        self._start, self._sorted, self._order, self._occupied = _build(
+            P, lo, self.cell_mm, self.dims)
+
+    def __len__(self) -> int:
+        return self.points.shape[0]
+
+    def query(self, X, max_distance: float | None = None):
+        """The nearest cloud point of each query point.
+
+        Parameters
+        ----------
+        X : array_like, shape (M, 3)
+            Query points (mm).
+        max_distance : float, optional
+            Give up beyond this distance (mm): such queries return ``inf`` and
+            index -1 (like ``cKDTree.query``'s ``distance_upper_bound``, but
+            inclusive).
+
+        Returns
+        -------
+        d : ndarray, shape (M,)
+            Distance to the nearest point (mm).
+        i : ndarray of int, shape (M,)
+            Its index in ``points``.
+        """
+        Xq = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
+        m = Xq.shape[0]
+        d2 = np.empty(m)
+        k = np.empty(m, np.int64)
+        md2 = np.inf if max_distance is None else float(max_distance) ** 2
+        _query(Xq, self._start, self._sorted, self._occupied, self.origin, self.cell_mm,
+               self.dims, md2, d2, k)
+        found = k >= 0
+        idx = np.full(m, -1, dtype=np.int64)
+        idx[found] = self._order[k[found]]
+        return np.sqrt(d2), idx
