@@ -1,25 +1,32 @@
-"""Speed (and accuracy) of the one-frame fit on a synthetic tracking sequence.
+"""Speed (and accuracy) of the fit on a synthetic tracking sequence, tracker defaults.
 
 A hand moving smoothly (about 2 mm, 2 degrees of global rotation and 3 degrees
 of finger flexion per frame) seen by one camera at the origin looking along +z,
-400 mm away: each frame's cloud is the model's visible surface (marching cubes
-+ z-buffer, ``tests/fit/fit_cloud_sampler.py``) with 1 mm noise. Each frame
-starts from the previous frame's result. One core (BLAS and numba single
-threaded); ms per frame is the median over the frames after the first two, as
-CPU time of the process's thread and as wall time (the machine is shared:
-wall time is the noisier of the two).
+400 mm away: each frame's cloud is the visible surface of the tracker's own
+model (three palm ellipsoids; marching cubes + z-buffer,
+``tests/fit/fit_cloud_sampler.py``) with 1 mm noise, 12 000 points, of which
+the tracker keeps 10 000 after its filters. The :class:`~handtrack.fit.tracker.Tracker`
+runs with its default settings from the first frame's pose; every call it
+makes to ``fit_frame`` is recorded (cloud after filtering, start: the
+constant-velocity prediction, settings, E2's model points), and tables 1 and
+2 replay each frame's main fit. One core (BLAS and numba single threaded); ms
+per frame is the median over the frames after the first two, as CPU time of
+the process's thread (wall time: the machine is shared, it is the noisier).
 
 Tables:
 
-1. the default settings, 10 000 points, 26 DOF;
+1. the tracker's step and its fit, 10 000 points, 26 DOF;
 2. against ``scipy.optimize.least_squares(method='lm')`` with a
-   finite-difference Jacobian on the same energy and frames;
+   finite-difference Jacobian on the same energy, frames and starts (one
+   visibility pass, so both minimise one fixed energy); also the time scipy
+   took to first reach within 1 % of its final energy (the time it would
+   need with a perfect stopping rule);
 3. ms per frame against the number of points (default E1 subset, and E1 on
    every point);
 4. ms per frame against the model variant;
 5. with ``--accuracy``: joint errors for the choices the defaults were made
-   from (visibility, K, EDT against k-d tree), on the sequence and from far
-   starts (15 mm, 15 degrees, 20 degrees on every joint).
+   from (visibility, K, EDT against nearest point), on the sequence and from
+   far starts (15 mm, 15 degrees, 20 degrees on every joint).
 
 Run: ``.venv/bin/python benchmarks/bench_fit.py [--quick] [--accuracy]``.
 """
@@ -44,13 +51,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fit"))
 from fit_cloud_sampler import far_start, sample_visible_cloud  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
+import handtrack.fit.tracker as tracker_module  # noqa: E402
 from handtrack.fit.frame import (  # noqa: E402
     FitSettings,
     build_objective,
     fit_frame,
     model_surface_samples,
 )
+from handtrack.fit.tracker import Tracker, TrackerSettings  # noqa: E402
 from handtrack.io.hand_file import default_hand  # noqa: E402
+from handtrack.model.hand_model import HandModel  # noqa: E402
 from handtrack.model.variants import make_variant  # noqa: E402
 
 VIEW = (0.0, 0.0, 0.0)
@@ -78,17 +88,58 @@ def timed(f):
 
 
 def track(variant, clouds, start, settings, samples):
-    """Fit every frame from the previous result; per-frame results, CPU ms, wall ms."""
-    a = start
+    """Fit every frame from a constant-velocity prediction (as the tracker does).
+
+    Returns per-frame results, CPU ms, wall ms.
+    """
+    prev, prev2 = start, None
     res, cpu, wall = [], [], []
     for c in clouds:
+        a = prev
+        if prev2 is not None:
+            a = variant.to_full(variant.project(variant.from_full(2 * prev - prev2)))
         r, tc, tw = timed(lambda c=c, a=a: fit_frame(variant, c, a, settings,
                                                      model_samples=samples, viewpoint=VIEW))
         res.append(r)
         cpu.append(tc)
         wall.append(tw)
-        a = r.params_full
+        prev, prev2 = r.params_full, prev
     return res, np.array(cpu), np.array(wall)
+
+
+def tracker_calls(hand, settings, clouds, start):
+    """Run the tracker; per frame its output and the arguments of its main fit.
+
+    Returns
+    -------
+    outs : list of FrameOutput
+    cpu : ndarray
+        CPU ms of each step.
+    calls : list of (args, kwargs)
+        The first ``fit_frame`` call of each step (the frame's fit; escapes
+        and re-initialisations make more).
+    """
+    recorded = []
+    real = tracker_module.fit_frame
+
+    def spy(*args, **kwargs):
+        recorded.append((args, kwargs))
+        return real(*args, **kwargs)
+
+    tr = Tracker(hand, settings, viewpoint=VIEW)
+    tr.start_from(start)
+    outs, cpu, calls = [], [], []
+    tracker_module.fit_frame = spy
+    try:
+        for c in clouds:
+            k = len(recorded)
+            out, tc, _ = timed(lambda c=c: tr.step(c))
+            outs.append(out)
+            cpu.append(tc)
+            calls.append(recorded[k] if len(recorded) > k else None)
+    finally:
+        tracker_module.fit_frame = real
+    return outs, np.array(cpu), calls
 
 
 def joint_err(model, a, b):
@@ -103,6 +154,60 @@ def line(cells, widths):
     return "  ".join(str(c).rjust(w) for c, w in zip(cells, widths, strict=True))
 
 
+def one_versus_scipy(args, kw):
+    """Our fit and scipy's on one recorded call: CPU ms, results, scipy's trace."""
+    variant, P, a0, fs = args[:4]
+    fs1 = replace(fs, visibility_passes=1)  # one fixed energy for both
+    samples, vp, extra = kw["model_samples"], kw["viewpoint"], kw.get("extra_terms", ())
+    r_ours, tc_o, _ = timed(lambda: fit_frame(variant, P, a0, fs1, model_samples=samples,
+                                              viewpoint=vp, extra_terms=extra))
+    trace = []
+    m = variant.model
+
+    def run_scipy():
+        obj = build_objective(m, P, a0, fs1, samples, vp, extra)
+        t0 = time.thread_time()
+
+        def f(x):
+            r = obj.residuals(m, x, jacobian=False)[0]
+            trace.append((time.thread_time() - t0, float(r @ r)))
+            return r
+
+        return least_squares(f, a0, method="lm")
+
+    r_sp, tc_s, _ = timed(run_scipy)
+    return r_ours, tc_o, r_sp, tc_s, trace
+
+
+def versus_scipy(calls, quick):
+    """Table 2: our fit and scipy's LM (FD Jacobian) on the tracker's recorded fits."""
+    n_sp = min(len(calls), 6 if quick else 10)
+    print(f"2. ours vs scipy.optimize.least_squares(method='lm', 2-point FD Jacobian), "
+          f"{n_sp} frames: the tracker's fits (its cloud, start and settings), one visibility "
+          "pass")
+    w = [5, 7, 5, 8, 6, 6, 9, 6, 8, 8, 6]
+    print(line(["frame", "ours ms", "evals", "scipy ms", "calls", "ratio", "scipy 1%", "ratio",
+                "E ours", "E scipy", "dE %"], w))
+    rows = []
+    for k, (args, kw) in enumerate(calls[:n_sp]):
+        r_ours, tc_o, r_sp, tc_s, trace = one_versus_scipy(args, kw)
+        E_sp = float(r_sp.fun @ r_sp.fun)
+        # when scipy first evaluated a point within 1 % of its final energy
+        build = tc_s - 1e3 * trace[-1][0]
+        t1 = build + 1e3 * next(t for t, e in trace if e <= 1.01 * E_sp)
+        dE = 100.0 * (r_ours.energy - E_sp) / E_sp
+        rows.append((tc_o, tc_s, t1, dE))
+        print(line([k, f"{tc_o:.2f}", r_ours.n_eval, f"{tc_s:.0f}", len(trace),
+                    f"{tc_s / tc_o:.0f}x", f"{t1:.1f}", f"{t1 / tc_o:.1f}x",
+                    f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"], w))
+    t_o, t_s, t_1, dEs = (np.array(c) for c in zip(*rows, strict=True))
+    print(f"   median speed-up {np.median(t_s) / np.median(t_o):.0f}x (bar >= 100x); "
+          f"energy within {np.max(np.abs(dEs)):.2f} % of scipy's (bar 1 %); "
+          f"scipy stopped as soon as within 1 %: {np.median(t_1) / np.median(t_o):.1f}x")
+    print("   (calls: scipy's residual evaluations, its FD Jacobian's included; evals: ours, "
+          "each with the analytic Jacobian)\n")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames")
@@ -112,70 +217,48 @@ def main():
     args = ap.parse_args()
     n = args.frames or (12 if args.quick else 30)
     hand = default_hand()
-    v26 = make_variant("26", hand)
-    m = v26.model
+    ts = TrackerSettings()
+    m = HandModel.full(hand, palm_ellipsoids=ts.palm_ellipsoids)
+    v26 = make_variant("26", hand, model=m)
     poses = sequence_poses(v26, n)
     t0 = time.perf_counter()
     big = [sample_visible_cloud(m, a, n=40000, noise_mm=1.0, seed=k)
            for k, a in enumerate(poses)]
     rng = np.random.default_rng(0)
     sub = {N: [c[rng.choice(len(c), size=min(N, len(c)), replace=False)] for c in big]
-           for N in (1000, 2500, 10000)}
+           for N in (1000, 2500, 10000, 12000)}
     sub[40000] = big
     clouds = sub[10000]
     samples = model_surface_samples(m, poses[0])
-    print(f"{n} frames, clouds sampled in {time.perf_counter() - t0:.1f} s; "
-          f"{len(clouds[0])} points per frame (table 1), one core")
-    s = FitSettings()
-    print(f"defaults: {s}\n")
+    s = replace(ts.fit, viewpoint=VIEW)
+    print(f"{n} frames, clouds sampled in {time.perf_counter() - t0:.1f} s, one core; "
+          f"tracker defaults (palm of {ts.palm_ellipsoids} ellipsoids)")
+    print(f"fit settings: {s}\n")
 
     # warm the numba caches
-    fit_frame(v26, clouds[0], poses[0], s, model_samples=samples, viewpoint=VIEW)
+    tracker_calls(hand, ts, sub[12000][:3], poses[0])
 
-    # 1. default settings
-    res, cpu, wall = track(v26, clouds, poses[0], s, samples)
-    errs = [joint_err(m, r.params_full, p) for r, p in zip(res, poses, strict=True)]
-    print("1. default settings, 10k points, 26 DOF, E1 + E2")
-    print(f"   median ms/frame: {med(cpu):.2f} CPU, {med(wall):.2f} wall "
-          f"(bar <= 16 ms); max CPU {cpu[2:].max():.2f}")
-    print(f"   energy evaluations/frame {np.mean([r.n_eval for r in res]):.1f}, "
-          f"mean joint error {np.mean(errs):.2f} mm (max frame {np.max(errs):.2f})\n")
+    # 1. the tracker, and its fits replayed
+    outs, step_cpu, calls = tracker_calls(hand, ts, sub[12000], poses[0])
+    main_calls = [c for c in calls if c is not None]
+    fit_cpu, evals, npts = [], [], []
+    for args_, kw in main_calls:
+        r, tc, _ = timed(lambda a=args_, k=kw: fit_frame(*a, **k))
+        fit_cpu.append(tc)
+        evals.append(r.n_eval)
+        npts.append(len(args_[1]))
+    fit_cpu = np.array(fit_cpu)
+    errs = [joint_err(m, o.params, p) for o, p in zip(outs, poses, strict=True)]
+    print("1. the tracker's defaults, 26 DOF, E1 + E2, start = constant-velocity prediction")
+    print(f"   points per fit (after the filters): median {np.median(npts):.0f}")
+    print(f"   fit_frame median ms/frame: {med(fit_cpu):.2f} CPU (bar <= 16 ms); "
+          f"max {fit_cpu[2:].max():.2f}; energy evaluations/frame {np.mean(evals):.1f}")
+    print(f"   whole tracker step: {med(step_cpu):.2f} ms CPU (filters, fit, confidence, "
+          f"escapes); statuses {sorted({o.status for o in outs})}")
+    print(f"   mean joint error {np.mean(errs):.2f} mm (max frame {np.max(errs):.2f})\n")
 
     # 2. against scipy's LM with a finite-difference Jacobian on the same energy
-    s1 = replace(s, visibility_passes=1)  # the energy stays the one built at the start
-    n_sp = min(n, 6 if args.quick else 10)
-    print(f"2. ours vs scipy.optimize.least_squares(method='lm', 2-point FD Jacobian), "
-          f"{n_sp} frames, same objective and start per frame")
-    print(line(["frame", "ours ms", "evals", "scipy ms", "evals", "ratio", "E ours", "E scipy",
-                "dE %"], [5, 8, 5, 9, 5, 7, 8, 8, 7]))
-    starts = [poses[0]] + [r.params_full for r in res[:-1]]
-    ratios, dEs, t_ours, t_sp = [], [], [], []
-    for k in range(n_sp):
-        a0, c = starts[k], clouds[k]
-        r_ours, tc_o, _ = timed(lambda a0=a0, c=c: fit_frame(v26, c, a0, s1,
-                                                             model_samples=samples,
-                                                             viewpoint=VIEW))
-
-        def run_scipy(a0=a0, c=c):
-            obj = build_objective(m, c, a0, s1, samples, VIEW)
-            out = least_squares(lambda x: obj.residuals(m, x, jacobian=False)[0], a0,
-                                method="lm")
-            return out
-
-        r_sp, tc_s, _ = timed(run_scipy)
-        E_sp = float(r_sp.fun @ r_sp.fun)
-        dE = 100.0 * (r_ours.energy - E_sp) / E_sp
-        ratios.append(tc_s / tc_o)
-        dEs.append(dE)
-        t_ours.append(tc_o)
-        t_sp.append(tc_s)
-        print(line([k, f"{tc_o:.2f}", r_ours.n_eval, f"{tc_s:.0f}", r_sp.nfev,
-                    f"{tc_s / tc_o:.0f}x", f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"],
-                   [5, 8, 5, 9, 5, 7, 8, 8, 7]))
-    print(f"   median speed-up {np.median(t_sp) / np.median(t_ours):.0f}x (bar >= 100x); "
-          f"energy within {max(abs(d) for d in dEs):.2f} % of scipy's (bar 1 %)")
-    print("   (scipy's evals: its iterations; each also costs n_free + 1 residual calls "
-          "for the FD Jacobian)\n")
+    versus_scipy(main_calls[2:], args.quick)
 
     # 3. against the number of points
     print("3. ms/frame (CPU, median) against the number of cloud points, 26 DOF")

@@ -187,6 +187,28 @@ def test_objective_energy_is_the_normalised_weighted_sum(model, samples):
         Objective([e1, e2], [1.0])
 
 
+@pytest.mark.parametrize("robust", [None, 3.0])
+def test_objective_normal_equations_equal_the_stacked_jacobian(model, samples, robust):
+    """Term by term (E1's fused kernel, E2's and a prior's from their J) = J^T J, J^T r."""
+    from handtrack.fit.prior import TemporalPrior
+
+    a = bent_pose(model)
+    rng = np.random.default_rng(6)
+    X = model.attached_points(samples.local, samples.bones, a)
+    cloud = np.r_[X[:300] + rng.normal(0, 1, (300, 3)), rng.uniform(-60, 60, (30, 3)) + X[0]]
+    b = a.copy()
+    b[PARAM_INDEX["index_pip_flex"]] += 0.3
+    b[:3] += 4.0
+    obj = Objective([CloudToModel(cloud, robust_mm=robust),
+                     ModelToCloud(samples, NearestCloudPoint(cloud), robust_mm=robust),
+                     TemporalPrior(a)], [0.7, 0.3, 0.5])
+    r, J = obj.residuals(model, b)
+    r2, H, g = obj.normal_equations(model, b)
+    np.testing.assert_allclose(r2, r, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(H, J.T @ J, rtol=1e-9, atol=1e-9 * np.abs(H).max())
+    np.testing.assert_allclose(g, J.T @ r, rtol=1e-9, atol=1e-9 * np.abs(g).max())
+
+
 @pytest.fixture(scope="module")
 def fist_cloud(model):
     return sample_visible_cloud(model, fist_pose(model), n=4000, noise_mm=0.0, seed=6)

@@ -146,3 +146,23 @@ def test_ftol_stops_early_on_a_linear_problem():
     res = levenberg_marquardt(fun, np.array([0.1, 0.1, 0.1, 0.0, 0.0, 350.0]), ftol=1e-3)
     assert res.status == "ftol"
     assert res.n_iter < 30
+
+
+@pytest.mark.parametrize("problem", ["rosenbrock", "exp", "rigid"])
+def test_normal_equations_mode_takes_the_same_steps(problem):
+    """``normal=True`` (fun gives J^T J and J^T r) follows the (r, J) run step for step."""
+    if problem == "rosenbrock":
+        fun, x0 = rosenbrock, np.array([-1.2, 1.0])
+    elif problem == "exp":
+        fun, x0 = exp_problem(), np.array([1.0, 0.3, 0.0])
+    else:
+        fun, x0 = rigid_problem()[0], np.array([0.1, 0.1, 0.1, 0.0, 0.0, 350.0])
+
+    def normal(x):
+        r, J = fun(x)
+        return r, J.T @ J, J.T @ r
+
+    a = levenberg_marquardt(fun, x0, ftol=1e-12, xtol=1e-12)
+    b = levenberg_marquardt(normal, x0, ftol=1e-12, xtol=1e-12, normal=True)
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-12, atol=1e-12)
+    assert (b.n_iter, b.n_eval, b.status) == (a.n_iter, a.n_eval, a.status)

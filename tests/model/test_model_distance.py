@@ -283,3 +283,31 @@ def test_three_ellipsoid_palm_derivatives_and_kinematics(side):
     inside1 = np.ptp(z[one.distance(line, a0) < 0])
     inside3 = np.ptp(z[three.distance(line, a0) < 0])
     assert inside3 > inside1 + 4.0, (inside1, inside3)
+
+
+@pytest.mark.parametrize("palm,robust,scale", [(1, None, 1.0), (3, None, 0.7), (3, 4.0, 0.3),
+                                               (1, 4.0, 2.0)])
+def test_normal_equations_equal_the_jacobian_route(palm, robust, scale):
+    """``distance_normal_equations`` = J^T J and J^T r of the (Huber) rows, J never formed."""
+    from handtrack.fit.energy import huber
+
+    model = HandModel.full(default_hand(), palm_ellipsoids=palm)
+    a = random_pose(model, RNG)
+    X = points_near(model, a, 3000, RNG)
+    d, _, J = model.distance_and_jacobian(X, a)
+    d3, H, b = model.distance_normal_equations(X, a, robust_mm=robust, scale=scale)
+    np.testing.assert_array_equal(d3, d)
+    r, Jr = huber(d, J.copy(), robust) if robust is not None else (d, J)
+    if robust is not None:
+        assert np.any(np.abs(d) > robust)  # the outlier rows are exercised
+    r, Jr = scale * r, scale * Jr
+    np.testing.assert_allclose(H, Jr.T @ Jr, rtol=1e-10, atol=1e-10 * np.abs(H).max())
+    np.testing.assert_allclose(b, Jr.T @ r, rtol=1e-10, atol=1e-10 * np.abs(b).max())
+    np.testing.assert_array_equal(H, H.T)
+
+
+def test_normal_equations_refuse_threads():
+    model = HandModel.full(default_hand())
+    with pytest.raises(ValueError, match="one core"):
+        model._metaball(np.zeros((4, 3)), model.zero_pose(), 3, True,
+                        (0.0, 1.0, np.zeros((26, 26)), np.zeros(26)))

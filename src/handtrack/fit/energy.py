@@ -24,6 +24,14 @@ to change with them. Here each term's sum is divided by its number of rows:
 ``K * mean(d1^2) + (1 - K) * mean(d2^2)``, in mm^2, whatever the counts. The
 stacked residuals are ``sqrt(w_k / n_k) * r_k`` so ``|r|^2 = F``.
 
+Normal equations
+----------------
+The solver needs only ``J^T J`` and ``J^T r``. :meth:`Objective.normal_equations`
+sums them term by term: a term with a ``normal_equations(model, state,
+scale)`` method gives its own (E1 does, from the metaball kernel, without
+forming its (N, P) Jacobian: each point adds only the columns of the bones
+that move it); for any other term they come from its ``residuals``.
+
 Robust loss
 -----------
 With ``robust_mm=c`` a term's squared residuals become Huber's
@@ -130,6 +138,13 @@ class CloudToModel:
         if self.robust_mm is not None:
             r, J = huber(r, J, self.robust_mm)
         return r, J
+
+    def normal_equations(self, model, state, scale: float = 1.0):
+        """Rows ``scale * r`` (N,) and their ``J^T J`` (P, P), ``J^T r`` (P,), no (N, P) array."""
+        d, H, b = model.distance_normal_equations(self.points, state, self.robust_mm, scale)
+        if self.robust_mm is not None:
+            d, _ = huber(d, None, self.robust_mm)
+        return d * scale, H, b
 
 
 class ModelToCloud:
@@ -319,7 +334,7 @@ class Objective:
             n = r.shape[0]
             if n == 0:
                 continue
-            s = np.sqrt(w / n) if self.normalise else np.sqrt(w)
+            s = self._scale(w, n)
             rs.append(r * s)
             if jacobian:
                 J *= s
@@ -331,6 +346,39 @@ class Objective:
             return r, None
         J = Js[0] if len(Js) == 1 else np.concatenate(Js, axis=0)
         return r, J
+
+    def _scale(self, w, n):
+        return np.sqrt(w / n) if self.normalise else np.sqrt(w)
+
+    def normal_equations(self, model, params):
+        """Stacked scaled residuals (m,) and the normal equations ``J^T J`` (P, P), ``J^T r`` (P,).
+
+        The same numbers as forming :meth:`residuals`' Jacobian and
+        multiplying; terms with their own ``normal_equations`` skip the
+        Jacobian.
+        """
+        st = model.pose(params)
+        P = model.n_params
+        rs = []
+        H = np.zeros((P, P))
+        b = np.zeros(P)
+        for term, w in zip(self.terms, self.weights, strict=True):
+            if w == 0.0 or len(term) == 0:
+                continue
+            s = self._scale(w, len(term))
+            if hasattr(term, "normal_equations"):
+                r, Ht, bt = term.normal_equations(model, st, s)
+                H += Ht
+                b += bt
+            else:
+                r, J = term.residuals(model, st, jacobian=True)
+                r = r * s
+                J = J * s
+                H += J.T @ J
+                b += J.T @ r
+            rs.append(r)
+        r = np.concatenate(rs) if len(rs) > 1 else (rs[0] if rs else np.zeros(0))
+        return r, H, b
 
     def energies_from_residuals(self, r) -> dict:
         """Per-term means (mm^2) and ``'total'`` from the stacked residuals of :meth:`residuals`.

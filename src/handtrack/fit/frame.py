@@ -346,8 +346,8 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         key = np.asarray(x, dtype=np.float64).tobytes()
         if key in cache:
             return cache[key]
-        r, J = obj.residuals(model, variant.to_full(x))
-        out = (r, J if identity else variant.jacobian_full_to_free(J))
+        r, H, g = obj.normal_equations(model, variant.to_full(x))
+        out = (r, H, g) if identity else (r, A.T @ H @ A, A.T @ g)
         best = cache.get("best")
         c = float(out[0] @ out[0])
         cache.clear()
@@ -373,13 +373,13 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
                 return x
 
             def fun_rigid(z):
-                r, J = fun(expand(z))
-                return r, J[:, rigid]
+                r, H, g = fun(expand(z))
+                return r, H[np.ix_(rigid, rigid)], g[rigid]
 
             res1 = levenberg_marquardt(fun_rigid, x0[rigid],
                                        project=lambda z: project(expand(z))[rigid],
                                        max_iter=s.rigid_iter, ftol=s.rigid_ftol, xtol=s.xtol,
-                                       damping0=s.damping0)
+                                       damping0=s.damping0, normal=True)
             x0 = expand(res1.x)
             n_iter, n_eval = res1.n_iter, res1.n_eval
     e2 = next((t for t in obj.terms if t.name == "e2"), None)
@@ -396,7 +396,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             e2.set_mask(mask)
             cache.clear()
         res = levenberg_marquardt(fun, x0, project=project, max_iter=s.max_iter,
-                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0)
+                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0, normal=True)
         n_iter += res.n_iter
         n_eval += res.n_eval
         x0 = res.x

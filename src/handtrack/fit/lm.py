@@ -113,6 +113,7 @@ def levenberg_marquardt(
     damping0: float = 1e-3,
     max_damping: float = 1e12,
     predicted_stop: bool = True,
+    normal: bool = False,
 ) -> LMResult:
     """Minimise ``0.5 |r(x)|^2`` by Levenberg-Marquardt with projection.
 
@@ -148,14 +149,25 @@ def levenberg_marquardt(
         evaluation that would only confirm convergence, and does not stop
         after a short damped step that decreased the cost little far from the
         minimum.
+    normal : bool
+        ``fun(x)`` returns ``(r, H, g)`` with ``H = J^T J`` (n, n) and
+        ``g = J^T r`` (n,) instead of ``(r, J)``: the solver uses nothing
+        else of ``J``, and a residual function can often form these sums
+        without the (m, n) Jacobian.
 
     Returns
     -------
     LMResult
     """
     proj = project if project is not None else (lambda v: v)
+    if normal:
+        call = fun
+    else:
+        def call(v):
+            r_, J_ = fun(v)
+            return r_, J_.T @ J_, J_.T @ r_
     x = np.array(proj(np.asarray(x0, dtype=np.float64).copy()), dtype=np.float64)
-    r, J = fun(x)
+    r, H, g = call(x)
     n_eval = 1
     cost = 0.5 * float(r @ r)
     lam = float(damping0)
@@ -164,14 +176,11 @@ def levenberg_marquardt(
     n_acc = 0
     need_system = True
     status = "max_iter"
-    H = g = None
     while True:
         if n_iter >= max_iter:
             status = "max_iter"
             break
         if need_system:
-            H = J.T @ J
-            g = J.T @ r
             diag_floor = 1e-12 * max(float(np.max(np.diagonal(H), initial=0.0)), 1e-300)
             need_system = False
         free = np.ones(x.shape[0], dtype=bool)
@@ -197,7 +206,7 @@ def levenberg_marquardt(
             status = "xtol"
             break
         n_iter += 1
-        r_new, J_new = fun(x_new)
+        r_new, H_new, g_new = call(x_new)
         n_eval += 1
         cost_new = 0.5 * float(r_new @ r_new)
         # predicted decrease of the quadratic model along the taken step
@@ -205,7 +214,7 @@ def levenberg_marquardt(
         actual = cost - cost_new
         if np.isfinite(cost_new) and actual > 0.0:
             rho = actual / pred if pred > 0.0 else 0.0
-            x, r, J, cost_old, cost = x_new, r_new, J_new, cost, cost_new
+            x, r, H, g, cost_old, cost = x_new, r_new, H_new, g_new, cost, cost_new
             n_acc += 1
             need_system = True
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)

@@ -144,8 +144,9 @@ class HandModel:
     def _points(self, points):
         return np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
-    def _metaball(self, points, params, mode: int, parallel: bool = False):
-        """Run the metaball kernel: ``mode`` 0 distance, 1 and gradient, 2 and Jacobian."""
+    def _metaball(self, points, params, mode: int, parallel: bool = False, normal=None):
+        """Run the metaball kernel: ``mode`` 0 distance, 1 and gradient, 2 and Jacobian,
+        3 and the Jacobian's normal equations (``normal``, see ``kernels.metaball_fast``)."""
         st = self.pose(params)
         m = self.arch
         X = self._points(points)
@@ -154,12 +155,14 @@ class HandModel:
         d = np.empty(n)
         g = np.empty((n if mode >= 1 else 0, 3))
         J = np.empty((n if mode == 2 else 0, m.n_params))
+        if normal is None:
+            normal = (0.0, 1.0, np.zeros((0, 0)), np.zeros(0))
         if parallel:
             from handtrack.model.kernels_parallel import metaball_fast_parallel as run
         else:
             run = kernels.metaball_fast
         run(X, st.centers, st.world_to_local, m.ell_half, self._prep, m.bone_dofs, st.twists,
-            m.blend, mode, best, d, g, J)
+            m.blend, mode, best, d, g, J, normal)
         return d, g, J, best
 
     def distance(self, points, params, *, parallel: bool = False) -> np.ndarray:
@@ -190,6 +193,44 @@ class HandModel:
         """
         d, g, J, _ = self._metaball(points, params, 2, parallel)
         return d, g, J
+
+    def distance_normal_equations(self, points, params, robust_mm: float | None = None,
+                                  scale: float = 1.0):
+        """Distance and the normal equations of its Jacobian, without forming the Jacobian.
+
+        For the rows ``r_i = s * d_i`` (or, with ``robust_mm = c``, Huber's
+        square-root residuals ``s * sign(d) sqrt(rho(d))`` and their Jacobian
+        ``s * rho'(d) / (2 sqrt(rho)) * dd/da``, as
+        :func:`handtrack.fit.energy.huber`), the sums ``J^T J`` and
+        ``J^T r`` that a Gauss-Newton step needs: equal to forming
+        :meth:`distance_and_jacobian`'s ``J`` and multiplying, but each point
+        adds only the columns of the bones that move it, and nothing of size
+        (N, P) is written. One core.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 3)
+        params : array_like or PoseState
+        robust_mm : float, optional
+            Huber scale ``c`` (mm); None for plain squares.
+        scale : float
+            The rows' factor ``s``.
+
+        Returns
+        -------
+        d : ndarray, shape (N,)
+            The distances (mm), unscaled.
+        H : ndarray, shape (P, P)
+            ``J^T J`` of the scaled (robust) rows.
+        b : ndarray, shape (P,)
+            ``J^T r``.
+        """
+        P = self.n_params
+        H = np.zeros((P, P))
+        b = np.zeros(P)
+        c = float(robust_mm) if robust_mm is not None else 0.0
+        d, _, _, _ = self._metaball(points, params, 3, False, (c, float(scale), H, b))
+        return d, H, b
 
     def closest_ellipsoid(self, points, params) -> np.ndarray:
         """Index of each point's closest ellipsoid (by ``d3``), shape (N,).

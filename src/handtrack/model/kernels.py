@@ -703,12 +703,16 @@ def metaball_prepare(links, chains, bone_dofs, P):
 
 @njit(cache=True, fastmath=True)
 def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb, tb_slots,
-                    zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J,
-                    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB):
+                    zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J, normal,
+                    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB, JB, cols):
     """Pass 2 for the points ``order[j0:j0 + m]``, all closest to ellipsoid ``g``.
 
-    ``mode`` 0: distance, 1: and its gradient, 2: and the Jacobian. The
-    scratch arrays hold one block (columns ``0..m``).
+    ``mode`` 0: distance, 1: and its gradient, 2: and the Jacobian, 3: and,
+    instead of the Jacobian, its normal equations: ``normal = (c, s, H, b)``
+    gets ``H += J'^T J'`` and ``b += J'^T r'`` for the rows ``r' = s
+    sign(d) sqrt(rho(d))``, ``J' = s rho'(d) / (2 sqrt(rho)) J`` (Huber's
+    ``rho`` of scale ``c``; plain squares when ``c <= 0``), without writing
+    ``J``. The scratch arrays hold one block (columns ``0..m``).
     """
     for t in range(m):
         i = order[j0 + t]
@@ -833,8 +837,24 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                 if a < 0:
                     break
                 J[i, a] = 0.0
-    if mode != 2:
+        elif mode == 3:  # the same six columns, into the block's rows
+            JB[0, t] = -g0
+            JB[1, t] = -g1
+            JB[2, t] = -g2
+            X0 = xs[t]
+            X1 = ys[t]
+            X2 = zs[t]
+            c0 = X1 * g2 - X2 * g1
+            c1 = X2 * g0 - X0 * g2
+            c2 = X0 * g1 - X1 * g0
+            for a in range(3, 6):
+                JB[a, t] = -(tw[a, 0] * c0 + tw[a, 1] * c1 + tw[a, 2] * c2
+                             + tw[a, 3] * g0 + tw[a, 4] * g1 + tw[a, 5] * g2)
+    if mode < 2:
         return
+    nc = 6
+    for a in range(6):
+        cols[a] = a
     # every bone the selection hangs from: G_b = sum of its slots' weighted gradients
     for u in range(tb.shape[1]):
         b = tb[g, u]
@@ -871,8 +891,49 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                 X2 = zs[t]
                 DM[t] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
                           + w2 * (X0 * G1 - X1 * G0) + v0 * G0 + v1 * G1 + v2 * G2)
+            if mode == 2:
+                for t in range(m):
+                    J[order[j0 + t], a] = DM[t]
+            else:
+                for t in range(m):
+                    JB[nc, t] = DM[t]
+                cols[nc] = a
+                nc += 1
+    if mode == 3:
+        _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, DM, SS)
+
+
+@njit(cache=True, fastmath=True)
+def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
+    """Add one block's rows (``JB[:nc, :m]``, columns ``cols``) to the normal equations."""
+    c, s, H, b = normal
+    for t in range(m):
+        d = d_out[order[j0 + t]]
+        ad = abs(d)
+        if c > 0.0 and ad > c:
+            q = math.sqrt(2.0 * c * ad - c * c)
+            RR[t] = s * (q if d > 0.0 else -q)
+            AL[t] = s * c / q
+        else:
+            RR[t] = s * d
+            AL[t] = s
+    for p in range(nc):
+        for t in range(m):
+            JB[p, t] *= AL[t]
+    for p in range(nc):
+        ca = cols[p]
+        acc = 0.0
+        for t in range(m):
+            acc += JB[p, t] * RR[t]
+        b[ca] += acc
+        for q in range(p, nc):
+            cb = cols[q]
+            acc = 0.0
             for t in range(m):
-                J[order[j0 + t], a] = DM[t]
+                acc += JB[p, t] * JB[q, t]
+            H[ca, cb] += acc
+            if cb != ca:
+                H[cb, ca] += acc
 
 
 @njit(cache=True)
@@ -909,14 +970,20 @@ def _scaled_axes(H):
 
 
 @njit(cache=True)
-def block_scratch(S):
-    """Scratch arrays of one block of :func:`_metaball_block` (``S`` selected ellipsoids)."""
+def block_scratch(S, P):
+    """Scratch arrays of one block of :func:`_metaball_block`.
+
+    ``S`` selected ellipsoids at most, ``P`` parameters (the block's rows of
+    the Jacobian, mode 3).
+    """
     return (np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK), np.empty((S, BLOCK)),
             np.empty((S, BLOCK)), np.empty((S, BLOCK)), np.empty((S, BLOCK)),
-            np.empty((S, BLOCK)), np.empty(BLOCK), np.empty(BLOCK), np.empty((3, BLOCK)))
+            np.empty((S, BLOCK)), np.empty(BLOCK), np.empty(BLOCK), np.empty((3, BLOCK)),
+            np.empty((P, BLOCK)), np.empty(P, dtype=np.int64))
 
 @njit(cache=True)
-def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out, g_out, J):
+def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out, g_out, J,
+                  normal):
     """The metaball distance (report 3.2), same values as :func:`metaball`, one core.
 
     Parameters
@@ -926,19 +993,24 @@ def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out
     prep : the tuple of :func:`metaball_prepare`
     bone_dofs, tw, blend : the model's bones' parameters, the twists, the blend scale
     mode : int
-        0: distance; 1: and its gradient; 2: and the Jacobian.
+        0: distance; 1: and its gradient; 2: and the Jacobian; 3: and the
+        normal equations of the Jacobian (see :func:`_metaball_block`).
     best, d_out, g_out, J : outputs (N,), (N,), (N, 3), (N, P); ``g_out``
         and ``J`` are only written when ``mode`` asks for them.
+    normal : tuple (c, s, H (P, P), b (P,))
+        Mode 3: Huber scale (<= 0: none), row scale, and the normal
+        equations, added to.
     """
     sel, nsel, tb, tb_slots, zero_cols = prep
     E = C.shape[0]
     closest_ellipsoid(points, C, A, H, best)
     order, start = group_points(best, E)
     IH, IH2, Rmin = _scaled_axes(H)
-    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB = block_scratch(sel.shape[1])
+    xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB, JB, cols = block_scratch(sel.shape[1],
+                                                                         tw.shape[0])
     for g in range(E):
         for j0 in range(start[g], start[g + 1], BLOCK):
             m = min(BLOCK, start[g + 1] - j0)
             _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                             tb_slots, zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J,
-                            xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB)
+                            normal, xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB, JB, cols)
