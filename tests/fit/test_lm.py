@@ -166,3 +166,34 @@ def test_normal_equations_mode_takes_the_same_steps(problem):
     b = levenberg_marquardt(normal, x0, ftol=1e-12, xtol=1e-12, normal=True)
     np.testing.assert_allclose(b.x, a.x, rtol=1e-12, atol=1e-12)
     assert (b.n_iter, b.n_eval, b.status) == (a.n_iter, a.n_eval, a.status)
+
+
+def staircase_problem():
+    """A linear fit plus a staircase the Jacobian cannot see (like nearest points switching)."""
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(200, 6))
+    b = A @ rng.normal(size=6) + rng.normal(0, 0.1, 200)
+
+    def fun(x):
+        step = 0.1 * np.floor(np.sin(200.0 * (A @ x)) * 3.0)  # piecewise constant in x
+        return A @ x - b + step, A
+
+    return fun
+
+
+def test_noise_stop_ends_at_the_noise_floor_not_later():
+    fun = staircase_problem()
+    x0 = np.full(6, 3.0)
+    plain = levenberg_marquardt(fun, x0, ftol=1e-3, max_iter=60)
+    noisy = levenberg_marquardt(fun, x0, ftol=1e-3, max_iter=60, noise_stop=True)
+    assert noisy.status == "ftol"
+    assert noisy.n_eval < plain.n_eval / 2  # plain LM trades the staircase's noise
+    assert noisy.cost <= 1.01 * plain.cost  # the steps it saved gained under 1 %
+
+
+def test_noise_stop_changes_nothing_on_a_smooth_problem():
+    fun = exp_problem()
+    x0 = np.array([1.0, 0.3, 0.0])
+    a = levenberg_marquardt(fun, x0, ftol=1e-12, xtol=1e-12)
+    b = levenberg_marquardt(fun, x0, ftol=1e-12, xtol=1e-12, noise_stop=True)
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-9, atol=1e-12)

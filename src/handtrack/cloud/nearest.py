@@ -8,14 +8,15 @@ points, more than the whole search; binning the points into cubic cells
 query's cell answers the same question exactly.
 
 Search: the cells at Chebyshev distance ``k`` from the query's cell (clamped
-into the grid) form ring ``k``; every cell of ring ``k`` lies at least
-``gap_k`` from the query along some axis, where ``gap_k`` is the smallest
-distance from the query to the far faces of the ``k - 1`` neighbourhood
-(over the directions where the ring has cells). The search stops when the
-best squared distance found is at most ``gap_k^2``: no later ring can hold a
-nearer point. When the cells visited outnumber the occupied cells (a query
-far from the cloud) it checks every occupied cell instead, scanning only
-those whose box is nearer than the best point so far.
+into the grid) form ring ``k``; of those only the cells whose box is nearer
+than the best point so far are scanned. Every cell of ring ``k`` lies at
+least ``gap_k`` from the query along some axis, where ``gap_k`` is the
+smallest distance from the query to the far faces of the ``k - 1``
+neighbourhood (over the directions where the ring has cells), so the search
+stops when the best squared distance found is at most ``gap_k^2``: no later
+ring can hold a nearer point. When the cells visited outnumber the occupied
+cells (a query far from the cloud) it checks every occupied cell instead,
+scanning only those whose box is nearer than the best point so far.
 """
 
 from __future__ import annotations
@@ -136,19 +137,29 @@ def _query(X, start, P, occupied, lo, h, dims, max_d2, d_out, i_out):
                     break
             for iz in range(max(cz - k, 0), min(cz + k, nz - 1) + 1):
                 ez = iz == cz - k or iz == cz + k
+                gz = max(iz - fz, fz - (iz + 1), 0.0) * h
+                gz2 = gz * gz
                 for iy in range(max(cy - k, 0), min(cy + k, ny - 1) + 1):
+                    gy = max(iy - fy, fy - (iy + 1), 0.0) * h
+                    gyz2 = gz2 + gy * gy
+                    if gyz2 >= best:  # no cell of this row can hold a nearer point
+                        visited += 1
+                        continue
                     base = (iz * ny + iy) * nx
                     if ez or iy == cy - k or iy == cy + k:
                         x0 = max(cx - k, 0)
                         x1 = min(cx + k, nx - 1)
                         for ix in range(x0, x1 + 1):
-                            best, bi = _scan(start, P, base + ix, px, py, pz, best, bi)
+                            gx = max(ix - fx, fx - (ix + 1), 0.0) * h
+                            if gyz2 + gx * gx < best:
+                                best, bi = _scan(start, P, base + ix, px, py, pz, best, bi)
                         visited += x1 - x0 + 1
                     else:
-                        if cx - k >= 0:
-                            best, bi = _scan(start, P, base + cx - k, px, py, pz, best, bi)
-                        if cx + k < nx:
-                            best, bi = _scan(start, P, base + cx + k, px, py, pz, best, bi)
+                        for ix in (cx - k, cx + k):
+                            if 0 <= ix < nx:
+                                gx = max(ix - fx, fx - (ix + 1), 0.0) * h
+                                if gyz2 + gx * gx < best:
+                                    best, bi = _scan(start, P, base + ix, px, py, pz, best, bi)
                         visited += 2
             if visited > n_occ:
                 brute = True

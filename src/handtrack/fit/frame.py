@@ -74,7 +74,14 @@ class FitSettings:
     max_iter : int
         Cap on LM trial steps per frame.
     ftol : float
-        Stop when a step decreases the energy by less than this fraction.
+        Stop when even an undamped Gauss-Newton step would decrease the
+        energy by less than this fraction (the Newton decrement).
+    noise_stop : bool
+        Also stop at the energy's noise floor: when a step that the
+        quadratic model overpredicts (actual < half the predicted decrease)
+        gains less than ``ftol``, or a step that could gain at most a few
+        ``ftol`` fails (nearest points and closest ellipsoids switching make
+        the last fractions of a per cent noise, not progress).
     xtol : float
         Stop when the step (in free parameters) is below this, relative.
     e1_points : int or None
@@ -126,6 +133,7 @@ class FitSettings:
     K: float = 0.8
     max_iter: int = 10
     ftol: float = 1e-3
+    noise_stop: bool = True
     xtol: float = 1e-6
     e1_points: int | None = 5000
     seed: int = 0
@@ -379,7 +387,8 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             res1 = levenberg_marquardt(fun_rigid, x0[rigid],
                                        project=lambda z: project(expand(z))[rigid],
                                        max_iter=s.rigid_iter, ftol=s.rigid_ftol, xtol=s.xtol,
-                                       damping0=s.damping0, normal=True)
+                                       damping0=s.damping0, normal=True,
+                                       noise_stop=s.noise_stop)
             x0 = expand(res1.x)
             n_iter, n_eval = res1.n_iter, res1.n_eval
     e2 = next((t for t in obj.terms if t.name == "e2"), None)
@@ -396,7 +405,8 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             e2.set_mask(mask)
             cache.clear()
         res = levenberg_marquardt(fun, x0, project=project, max_iter=s.max_iter,
-                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0, normal=True)
+                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0, normal=True,
+                                  noise_stop=s.noise_stop)
         n_iter += res.n_iter
         n_eval += res.n_eval
         x0 = res.x

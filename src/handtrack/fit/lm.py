@@ -114,6 +114,8 @@ def levenberg_marquardt(
     max_damping: float = 1e12,
     predicted_stop: bool = True,
     normal: bool = False,
+    noise_stop: bool = False,
+    noise_pred: float = 5.0,
 ) -> LMResult:
     """Minimise ``0.5 |r(x)|^2`` by Levenberg-Marquardt with projection.
 
@@ -149,6 +151,17 @@ def levenberg_marquardt(
         evaluation that would only confirm convergence, and does not stop
         after a short damped step that decreased the cost little far from the
         minimum.
+    noise_stop : bool
+        Also stop (status ``'ftol'``) at the cost's noise floor, where the
+        quadratic model no longer predicts what a step gains: after an
+        accepted step that decreased the cost by less than ``ftol * cost``
+        and by less than half the predicted decrease, or after a rejected
+        step whose predicted decrease was below ``noise_pred * ftol * cost``.
+        For residuals that are not smooth at that scale (nearest points,
+        closest ellipsoids switching), where the last steps would only
+        trade noise.
+    noise_pred : float
+        See ``noise_stop``.
     normal : bool
         ``fun(x)`` returns ``(r, H, g)`` with ``H = J^T J`` (n, n) and
         ``g = J^T r`` (n,) instead of ``(r, J)``: the solver uses nothing
@@ -224,7 +237,13 @@ def levenberg_marquardt(
             if not predicted_stop and actual < ftol * cost_old:
                 status = "ftol"
                 break
+            if noise_stop and actual < ftol * cost_old and rho < 0.5:
+                status = "ftol"
+                break
         else:
+            if noise_stop and pred < noise_pred * ftol * cost:
+                status = "ftol"
+                break
             lam *= nu
             nu *= 2.0
             if lam > max_damping:

@@ -122,6 +122,7 @@ class LinearCoupling:
         if np.linalg.matrix_rank(self.A) != F:
             raise ValueError("A must have full column rank")
         self._pinv = np.linalg.pinv(self.A)
+        self._nz = None
 
     @property
     def n_full(self) -> int:
@@ -155,11 +156,13 @@ class LinearCoupling:
         F = self.n_free
         lo = np.full(F, -np.inf)
         hi = np.full(F, np.inf)
-        rows, cols = np.nonzero(self.A)  # vectorised: this runs after every LM step
-        a = self.A[rows, cols]
+        if self._nz is None:  # vectorised, the pattern kept: this runs after every LM step
+            rows, cols = np.nonzero(self.A)
+            self._nz = (rows, cols, self.A[rows, cols], self.b[rows])
+        rows, cols, a, b = self._nz
         with np.errstate(invalid="ignore"):
-            u = (lower[rows] - self.b[rows]) / a
-            v = (upper[rows] - self.b[rows]) / a
+            u = (lower[rows] - b) / a
+            v = (upper[rows] - b) / a
         neg = a < 0
         u[neg], v[neg] = v[neg], u[neg]
         np.maximum.at(lo, cols, u)
@@ -261,6 +264,14 @@ class DependentLimits:
         targets = {r.target for r in self.rules}
         if targets & {r.driver for r in self.rules}:
             raise ValueError("a dependent limit's driver must not itself be limited")
+        # the rules as arrays (bounds runs after every LM step)
+        self._t = np.array([r.target for r in self.rules], dtype=np.int64)
+        self._d = np.array([r.driver for r in self.rules], dtype=np.int64)
+        self._lo = np.array([r.lo for r in self.rules])
+        self._hi = np.array([r.hi for r in self.rules])
+        self._zero = np.array([r.zero_at for r in self.rules])
+        self._span = np.array([r.zero_at - r.full_at for r in self.rules])
+        self._unique = len(targets) == len(self.rules)
 
     @classmethod
     def abduction_vs_flexion(cls, lower, upper, param_names=None,
@@ -293,16 +304,19 @@ class DependentLimits:
     def scale(self, full) -> np.ndarray:
         """The range scale ``s`` of every rule at ``full``, shape (R,)."""
         full = np.asarray(full, dtype=float)
-        return np.array([np.clip((r.zero_at - full[r.driver]) / (r.zero_at - r.full_at),
-                                 0.0, 1.0) for r in self.rules])
+        return np.clip((self._zero - full[self._d]) / self._span, 0.0, 1.0)
 
     def bounds(self, full) -> tuple[np.ndarray, np.ndarray]:
         """Limits of every parameter at ``full`` (shape (P,)): ``+-inf`` where no rule."""
         lo = np.full(self.n_params, -np.inf)
         hi = np.full(self.n_params, np.inf)
-        for r, s in zip(self.rules, self.scale(full), strict=True):
-            lo[r.target] = max(lo[r.target], s * r.lo)
-            hi[r.target] = min(hi[r.target], s * r.hi)
+        s = self.scale(full)
+        if self._unique:
+            lo[self._t] = s * self._lo
+            hi[self._t] = s * self._hi
+        else:  # several rules on one target: the tightest
+            np.maximum.at(lo, self._t, s * self._lo)
+            np.minimum.at(hi, self._t, s * self._hi)
         return lo, hi
 
     def project(self, full) -> np.ndarray:
