@@ -152,3 +152,15 @@ def test_e1_alone_reports_no_e2(variant, scenes):
     assert np.isnan(res.e2) and res.n_model_points == 0
     assert res.energy == pytest.approx(res.e1)
     assert joint_error(variant, res.params_full, a).mean() < 1.5
+
+
+def test_strided_subset_is_spread_evenly_and_seeded():
+    from handtrack.fit.frame import strided_subset
+
+    idx = strided_subset(10000, 3000, seed=1)
+    assert idx.size == 3000 and np.all(np.diff(idx) > 0) and 0 <= idx[0] and idx[-1] < 10000
+    gaps = np.diff(idx)
+    assert set(np.unique(gaps)) <= {3, 4}  # every 10000/3000-th point
+    np.testing.assert_array_equal(strided_subset(10000, 3000, seed=1), idx)
+    assert not np.array_equal(strided_subset(10000, 3000, seed=2), idx)
+    np.testing.assert_array_equal(strided_subset(50, 80), np.arange(50))

@@ -93,8 +93,8 @@ def _scan(start, P, c, px, py, pz, best, bi):
 
 
 @njit(cache=True)
-def _query(X, start, P, occupied, lo, h, dims, max_d2, d_out, i_out):
-    """Nearest of the sorted points ``P`` to each ``X``: squared distance, sorted index."""
+def _query(X, start, P, order, occupied, lo, h, dims, max_d2, d_out, i_out):
+    """Nearest of the sorted points ``P`` to each ``X``: distance, index in the cloud."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     n_occ = occupied.shape[0]
     box = np.empty(n_occ)
@@ -188,8 +188,8 @@ def _query(X, start, P, occupied, lo, h, dims, max_d2, d_out, i_out):
             d_out[q] = np.inf
             i_out[q] = -1
         else:
-            d_out[q] = best
-            i_out[q] = bi
+            d_out[q] = math.sqrt(best)
+            i_out[q] = order[bi]
 
 
 class NearestGrid:
@@ -264,12 +264,9 @@ class NearestGrid:
         """
         Xq = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
         m = Xq.shape[0]
-        d2 = np.empty(m)
-        k = np.empty(m, np.int64)
+        d = np.empty(m)
+        idx = np.empty(m, np.int64)
         md2 = np.inf if max_distance is None else float(max_distance) ** 2
-        _query(Xq, self._start, self._sorted, self._occupied, self.origin, self.cell_mm,
-               self.dims, md2, d2, k)
-        found = k >= 0
-        idx = np.full(m, -1, dtype=np.int64)
-        idx[found] = self._order[k[found]]
-        return np.sqrt(d2), idx
+        _query(Xq, self._start, self._sorted, self._order, self._occupied, self.origin,
+               self.cell_mm, self.dims, md2, d, idx)
+        return d, idx

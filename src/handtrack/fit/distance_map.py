@@ -198,10 +198,9 @@ class NearestCloudPoint:
         """Distance (M,) in mm and its gradient (M, 3): the unit vector from the nearest point."""
         X = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
         d, i = self.grid.query(X)
-        diff = X - self.points[i]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            g = diff / d[:, None]
-        g[d == 0] = 0.0
+        diff = X - np.take(self.points, i, axis=0)
+        dd = d[:, None]
+        g = np.divide(diff, dd, out=np.zeros_like(diff), where=dd > 0.0)
         return d, g
 
 

@@ -204,6 +204,16 @@ class ModelToCloud:
             r, J = huber(r, J, self.robust_mm)
         return r, J
 
+    def normal_equations(self, model, state, scale: float = 1.0):
+        """Rows ``scale * r`` (M,) and their ``J^T J`` (P, P), ``J^T r`` (P,), no (M, P) array."""
+        if len(self) == 0:
+            P = model.n_params
+            return np.zeros(0), np.zeros((P, P)), np.zeros(P)
+        X = model.attached_points(self._local, self._bones, state)
+        d, grad = self.field(X)
+        return model.attached_normal_equations(X, self._bones, state, grad, d, self.robust_mm,
+                                               scale)
+
 
 @njit(cache=True, fastmath=True)
 def _occluded(X, V, C, W, H, tol):

@@ -85,9 +85,10 @@ class FitSettings:
     xtol : float
         Stop when the step (in free parameters) is below this, relative.
     e1_points : int or None
-        E1 sums over a random subset of at most this many cloud points (the
-        same subset through the frame's iterations); None for all. E2's
-        distance field always uses the whole cloud.
+        E1 sums over an evenly strided subset (:func:`strided_subset`) of at
+        most this many cloud points (the same subset through the frame's
+        iterations); None for all. E2's distance field always uses the whole
+        cloud.
     seed : int
         Seed of that subset.
     robust : bool
@@ -221,6 +222,21 @@ def wrap_rotvec(r) -> np.ndarray:
     return r * (1.0 - 2.0 * np.pi * k / n)
 
 
+def strided_subset(n: int, k: int, seed: int = 0) -> np.ndarray:
+    """``k`` indices spread evenly over ``range(n)`` from a random offset, increasing.
+
+    Every ``n / k``-th point (a systematic sample): as unbiased as a random
+    subset for a cloud in any order, and for a cloud in scan order it keeps
+    the points spread over the image. The offset, in ``[0, n / k)``, follows
+    from ``seed`` (its golden-ratio fraction). A tenth of the cost of
+    ``rng.choice(n, k, replace=False)``.
+    """
+    if k >= n:
+        return np.arange(n)
+    u = (0.5 + seed * 0.6180339887498949) % 1.0
+    return ((np.arange(k) + u) * (n / k)).astype(np.int64)
+
+
 def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | None = 600,
                           seed: int = 0) -> SurfaceSamples:
     """Points on the model's surface fixed to their bones (the E2 term's model points).
@@ -281,8 +297,7 @@ def build_objective(model, points, start_params, settings: FitSettings,
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     sub = pts
     if s.e1_points is not None and pts.shape[0] > s.e1_points:
-        rng = np.random.default_rng(s.seed)
-        sub = pts[np.sort(rng.choice(pts.shape[0], size=s.e1_points, replace=False))]
+        sub = np.take(pts, strided_subset(pts.shape[0], s.e1_points, s.seed), axis=0)
     e1 = CloudToModel(sub, robust_mm=robust)
     terms, weights = [e1], [s.K]
     if s.K < 1.0:

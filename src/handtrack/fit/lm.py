@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from numba import njit
 
 #: Why the solver stopped.
 STATUS_MESSAGES = {
@@ -77,27 +77,78 @@ class LMResult:
         return STATUS_MESSAGES[self.status]
 
 
-def _solve(H, g, lam, diag_floor, free):
-    """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates."""
+@njit(cache=True)
+def _cholesky_solve(M, b):
+    """``M^-1 b`` for a symmetric positive definite ``M`` (n, n); ``ok`` False if it is not.
+
+    The systems here are small (n <= ~30): a plain Cholesky costs microseconds,
+    where a LAPACK call through SciPy's wrappers costs tens.
+    """
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return np.zeros(n), False
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            t = M[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * y[k]
+        y[i] = t / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * x[k]
+        x[i] = t / L[i, i]
+    return x, True
+
+
+@njit(cache=True)
+def _damped_free(H, g, lam, diag_floor, free):
+    """``(H + lam D) delta = -g`` over the ``free`` coordinates, by Cholesky.
+
+    Returns ``(delta (n,), ok)``; ``ok`` False when the damped system is not
+    positive definite (the caller falls back to least squares).
+    """
     n = g.shape[0]
-    all_free = bool(free.all())
-    if all_free:
-        Hf, gf = H, g
-    else:
-        idx = np.flatnonzero(free)
-        if idx.size == 0:
-            return np.zeros(n)
-        Hf, gf = H[np.ix_(idx, idx)], g[idx]
-    D = np.maximum(np.diagonal(Hf), diag_floor)
-    M = Hf + np.diag(lam * D)
-    try:
-        d = cho_solve(cho_factor(M, check_finite=False), -gf, check_finite=False)
-    except np.linalg.LinAlgError:
-        d = np.linalg.lstsq(M, -gf, rcond=None)[0]
-    if all_free:
-        return d
+    idx = np.flatnonzero(free)
+    k = idx.shape[0]
     delta = np.zeros(n)
-    delta[idx] = d
+    if k == 0:
+        return delta, True
+    M = np.empty((k, k))
+    rhs = np.empty(k)
+    for i in range(k):
+        for j in range(k):
+            M[i, j] = H[idx[i], idx[j]]
+        M[i, i] += lam * max(H[idx[i], idx[i]], diag_floor)
+        rhs[i] = -g[idx[i]]
+    d, ok = _cholesky_solve(M, rhs)
+    for i in range(k):
+        delta[idx[i]] = d[i]
+    return delta, ok
+
+
+def _solve(H, g, lam, diag_floor, free):
+    """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates (D = diag H, floored)."""
+    delta, ok = _damped_free(H, g, float(lam), float(diag_floor), free)
+    if ok and np.all(np.isfinite(delta)):
+        return delta
+    idx = np.flatnonzero(free)
+    Hf = H[np.ix_(idx, idx)]
+    M = Hf + np.diag(lam * np.maximum(np.diagonal(Hf), diag_floor))
+    delta = np.zeros(g.shape[0])
+    delta[idx] = np.linalg.lstsq(M, -g[idx], rcond=None)[0]
     return delta
 
 

@@ -123,6 +123,7 @@ class LinearCoupling:
             raise ValueError("A must have full column rank")
         self._pinv = np.linalg.pinv(self.A)
         self._nz = None
+        self._identity = P == F and np.array_equal(self.A, np.eye(P)) and not self.b.any()
 
     @property
     def n_full(self) -> int:
@@ -153,6 +154,12 @@ class LinearCoupling:
         """
         lower = np.asarray(lower, dtype=float)
         upper = np.asarray(upper, dtype=float)
+        if self._identity:
+            lo, hi = lower.copy(), upper.copy()
+            bad = lo > hi
+            if np.any(bad):
+                lo[bad] = hi[bad] = 0.5 * (lo[bad] + hi[bad])
+            return lo, hi
         F = self.n_free
         lo = np.full(F, -np.inf)
         hi = np.full(F, np.inf)

@@ -275,3 +275,36 @@ class HandModel:
         if not jacobian:
             return X
         return X, kernels.attached_jacobian(X, bones, m.bone_params, st.twists, m.n_params)
+
+    def attached_normal_equations(self, X, bones, params, grad, d, robust_mm=None,
+                                  scale: float = 1.0):
+        """Normal equations of residuals of points fixed to bones, without their Jacobian.
+
+        For residuals ``d`` (M,) of the attached points ``X`` (M, 3) (from
+        :meth:`attached_points`) with gradient ``grad = d d / d X`` (M, 3),
+        the rows ``scale * d`` (or Huber's square-root rows of scale
+        ``robust_mm``, as :func:`handtrack.fit.energy.huber`) have Jacobian
+        ``grad_m . dX_m/da``; this returns that Jacobian's ``J^T J`` and
+        ``J^T r``, each point adding only its bone's parameters.
+
+        Returns
+        -------
+        r : ndarray, shape (M,)
+            The scaled (robust) rows.
+        H : ndarray, shape (P, P)
+        b : ndarray, shape (P,)
+        """
+        st = self.pose(params)
+        m = self.arch
+        P = m.n_params
+        Xc = self._points(X)
+        M = Xc.shape[0]
+        H = np.zeros((P, P))
+        b = np.zeros(P)
+        r = np.empty(M)
+        c = float(robust_mm) if robust_mm is not None else 0.0
+        kernels.attached_normal(Xc, np.ascontiguousarray(grad, dtype=np.float64).reshape(M, 3),
+                                np.ascontiguousarray(d, dtype=np.float64).reshape(M),
+                                np.ascontiguousarray(bones, dtype=np.int64), m.bone_params,
+                                st.twists, c, float(scale), H, b, r)
+        return r, H, b

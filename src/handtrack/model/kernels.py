@@ -177,6 +177,60 @@ def attached_jacobian(X, bones, bone_params, tw, P):
 
 
 @njit(cache=True)
+def attached_normal(X, grad, d, bones, bone_params, tw, c, s, H, b, r_out):
+    """Normal equations of residuals ``d`` of points fixed to bones, without their Jacobian.
+
+    Row ``m`` is ``r = s sign(d) sqrt(rho(d))`` (Huber's ``rho`` of scale ``c``;
+    ``r = s d`` when ``c <= 0``) with Jacobian ``s rho' / (2 sqrt(rho)) grad_m .
+    dX_m/da``, where ``grad`` (M, 3) is ``d d / d X``; adds ``J^T J`` to ``H``
+    (P, P) and ``J^T r`` to ``b`` (P,), writes ``r`` into ``r_out`` (M,).
+    Each point adds only the parameters moving its bone (``bone_params``).
+    """
+    M = X.shape[0]
+    Q = bone_params.shape[1]
+    cols = np.empty(Q, dtype=np.int64)
+    row = np.empty(Q)
+    for m in range(M):
+        dm = d[m]
+        ad = abs(dm)
+        if c > 0.0 and ad > c:
+            q = math.sqrt(2.0 * c * ad - c * c)
+            rr = s * (q if dm > 0.0 else -q)
+            al = s * c / q
+        else:
+            rr = s * dm
+            al = s
+        r_out[m] = rr
+        bb = bones[m]
+        g0 = grad[m, 0] * al
+        g1 = grad[m, 1] * al
+        g2 = grad[m, 2] * al
+        x0 = X[m, 0]
+        x1 = X[m, 1]
+        x2 = X[m, 2]
+        k = 0
+        for j in range(Q):
+            a = bone_params[bb, j]
+            if a < 0:
+                break
+            w0 = tw[a, 0]
+            w1 = tw[a, 1]
+            w2 = tw[a, 2]
+            row[k] = (g0 * (tw[a, 3] + w1 * x2 - w2 * x1) + g1 * (tw[a, 4] + w2 * x0 - w0 * x2)
+                      + g2 * (tw[a, 5] + w0 * x1 - w1 * x0))
+            cols[k] = a
+            k += 1
+        for p in range(k):
+            cp = cols[p]
+            b[cp] += row[p] * rr
+            for q2 in range(p, k):
+                v = row[p] * row[q2]
+                H[cp, cols[q2]] += v
+                if q2 != p:
+                    H[cols[q2], cp] += v
+
+
+@njit(cache=True)
 def world_ellipsoids(ell_bone, ell_center, ell_axes, bone_origin, Rb, cb):
     """World centres (E, 3) and world->local rotations (E, 3, 3) of the ellipsoids."""
     E = ell_bone.shape[0]
