@@ -241,3 +241,22 @@ def test_simplified_poses_to_full(hand):
     assert d < 6.0  # mm (0.7 rad): the glove bends all fingers about one MCP line
     with pytest.raises(ValueError):
         glove_to_full(np.zeros(8))
+
+
+@pytest.mark.parametrize("name", ["26", "21", "18", "9", "6"])
+def test_compiled_projection_is_the_two_step_definition(name):
+    """project = clip to min/max, then clip to the box the dependent limits imply there."""
+    from handtrack.model.variants import make_variant
+
+    v = make_variant(name, default_hand())
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        x = v.from_full(v.model.zero_pose((0, 0, 400))) + rng.normal(0, 1.0, v.n_free)
+        y = np.clip(x, v.lower_free, v.upper_free)
+        if v.dependent is not None:
+            lo, hi = v.dependent.bounds(v.to_full(y))
+            lo, hi = v.coupling.implied_box(np.maximum(lo, v.minmax.lower),
+                                            np.minimum(hi, v.minmax.upper))
+            y = np.clip(y, lo, hi)
+        np.testing.assert_allclose(v.project(x), y, rtol=0, atol=1e-15)
+        assert v.satisfied(v.project(x), tol=1e-9)

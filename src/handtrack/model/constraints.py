@@ -44,6 +44,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from handtrack.model.hand import FINGERS
 
@@ -335,3 +336,51 @@ class DependentLimits:
         lo, hi = self.bounds(full)
         x = np.asarray(full, dtype=float)
         return bool(np.all(x >= lo - tol) and np.all(x <= hi + tol))
+
+
+@njit(cache=True)
+def project_free(x, lo_free, hi_free, col, coef, b, mm_lo, mm_hi, t, d, rlo, rhi, zero, span):
+    """:meth:`handtrack.model.variants.ModelVariant.project` in one compiled call.
+
+    ``x`` (F,) free parameters; ``lo_free``/``hi_free`` their min/max box;
+    the coupling as, per full parameter ``j``, its driving free parameter
+    ``col[j]`` (-1: none) and coefficient ``coef[j]`` with offset ``b[j]``;
+    ``mm_lo``/``mm_hi`` (P,) the min/max limits; the dependent rules as
+    arrays (target ``t``, driver ``d``, range ``rlo``..``rhi``, ``zero`` and
+    ``span = zero_at - full_at``). Clip to the box; then clip to the box the
+    dependent limits at the clipped pose imply (intersected with min/max).
+    """
+    F = x.shape[0]
+    P = b.shape[0]
+    y = np.empty(F)
+    for i in range(F):
+        y[i] = min(max(x[i], lo_free[i]), hi_free[i])
+    if t.shape[0] == 0:
+        return y
+    full = b.copy()
+    for j in range(P):
+        if col[j] >= 0:
+            full[j] += coef[j] * y[col[j]]
+    lo = mm_lo.copy()
+    hi = mm_hi.copy()
+    for k in range(t.shape[0]):
+        sc = min(max((zero[k] - full[d[k]]) / span[k], 0.0), 1.0)
+        lo[t[k]] = max(lo[t[k]], sc * rlo[k])
+        hi[t[k]] = min(hi[t[k]], sc * rhi[k])
+    flo = np.full(F, -np.inf)
+    fhi = np.full(F, np.inf)
+    for j in range(P):
+        c = col[j]
+        if c < 0:
+            continue
+        u = (lo[j] - b[j]) / coef[j]
+        v = (hi[j] - b[j]) / coef[j]
+        if coef[j] < 0.0:
+            u, v = v, u
+        flo[c] = max(flo[c], u)
+        fhi[c] = min(fhi[c], v)
+    for c in range(F):
+        if flo[c] > fhi[c]:
+            flo[c] = fhi[c] = 0.5 * (flo[c] + fhi[c])
+        y[c] = min(max(y[c], flo[c]), fhi[c])
+    return y

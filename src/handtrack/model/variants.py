@@ -38,6 +38,7 @@ from handtrack.model.constraints import (
     DependentLimits,
     LinearCoupling,
     MinMaxConstraint,
+    project_free,
 )
 from handtrack.model.hand import FINGERS, HandMeasurements
 from handtrack.model.hand_model import HandModel
@@ -88,6 +89,7 @@ class ModelVariant:
         self.dependent = dependent
         self.lower_free, self.upper_free = coupling.implied_box(self.minmax.lower,
                                                                 self.minmax.upper)
+        self._project_args = None
 
     def __repr__(self) -> str:
         return f"ModelVariant({self.name!r}, n_free={self.n_free})"
@@ -141,14 +143,25 @@ class ModelVariant:
         target to its range. The result satisfies both kinds of limits on
         every full parameter.
         """
-        x = np.clip(np.asarray(free, dtype=float).reshape(self.n_free), self.lower_free,
-                    self.upper_free)
-        if self.dependent is not None:
-            lo, hi = self.dependent.bounds(self.to_full(x))
-            lo, hi = self.coupling.implied_box(np.maximum(lo, self.minmax.lower),
-                                               np.minimum(hi, self.minmax.upper))
-            x = np.clip(x, lo, hi)
-        return x
+        x = np.ascontiguousarray(free, dtype=np.float64).reshape(self.n_free)
+        if self._project_args is None:  # the constraints as arrays, once (runs every LM step)
+            A = self.coupling.A
+            col = np.full(A.shape[0], -1, dtype=np.int64)
+            coef = np.ones(A.shape[0])
+            rows, cols = np.nonzero(A)
+            col[rows], coef[rows] = cols, A[rows, cols]
+            dep = self.dependent
+            if dep is None:
+                rules = (np.zeros(0, np.int64), np.zeros(0, np.int64)) + (np.zeros(0),) * 4
+            else:
+                rules = (dep._t, dep._d, dep._lo, dep._hi, dep._zero, dep._span)
+            self._project_args = (np.ascontiguousarray(self.lower_free, dtype=np.float64),
+                                  np.ascontiguousarray(self.upper_free, dtype=np.float64),
+                                  col, coef, np.ascontiguousarray(self.coupling.b),
+                                  np.ascontiguousarray(self.minmax.lower, dtype=np.float64),
+                                  np.ascontiguousarray(self.minmax.upper, dtype=np.float64),
+                                  *rules)
+        return project_free(x, *self._project_args)
 
     def satisfied(self, free, tol: float = 1e-9) -> bool:
         """True when the full pose of ``free`` is within every limit (to ``tol``)."""
