@@ -164,18 +164,22 @@ def one_versus_scipy(args, kw):
     trace = []
     m = variant.model
 
-    def run_scipy():
+    def run_scipy(traced=False):
         obj = build_objective(m, P, a0, fs1, samples, vp, extra)
         t0 = time.thread_time()
 
         def f(x):
-            r = obj.residuals(m, x, jacobian=False)[0]
+            return obj.residuals(m, x, jacobian=False)[0]
+
+        def f_traced(x):
+            r = f(x)
             trace.append((time.thread_time() - t0, float(r @ r)))
             return r
 
-        return least_squares(f, a0, method="lm")
+        return least_squares(f_traced if traced else f, a0, method="lm")
 
-    r_sp, tc_s, _ = timed(run_scipy)
+    r_sp, tc_s, _ = timed(run_scipy)           # timed without the tracing's own cost
+    run_scipy(traced=True)                      # when it reached which energy
     return r_ours, tc_o, r_sp, tc_s, trace
 
 
@@ -192,9 +196,9 @@ def versus_scipy(calls, quick):
     for k, (args, kw) in enumerate(calls[:n_sp]):
         r_ours, tc_o, r_sp, tc_s, trace = one_versus_scipy(args, kw)
         E_sp = float(r_sp.fun @ r_sp.fun)
-        # when scipy first evaluated a point within 1 % of its final energy
-        build = tc_s - 1e3 * trace[-1][0]
-        t1 = build + 1e3 * next(t for t, e in trace if e <= 1.01 * E_sp)
+        # when scipy first evaluated a point within 1 % of its final energy (the traced
+        # run's fraction of its time, applied to the plain run's)
+        t1 = tc_s * next(t for t, e in trace if e <= 1.01 * E_sp) / trace[-1][0]
         dE = 100.0 * (r_ours.energy - E_sp) / E_sp
         rows.append((tc_o, tc_s, t1, dE))
         print(line([k, f"{tc_o:.2f}", r_ours.n_eval, f"{tc_s:.0f}", len(trace),

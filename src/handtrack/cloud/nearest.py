@@ -55,9 +55,10 @@ def _build(points, lo, h, dims):
     cell = np.empty(n, np.int64)
     start = np.zeros(nx * ny * nz + 1, np.int64)
     for i in range(n):
-        ix = min(max(int((points[i, 0] - lo[0]) / h), 0), nx - 1)
-        iy = min(max(int((points[i, 1] - lo[1]) / h), 0), ny - 1)
-        iz = min(max(int((points[i, 2] - lo[2]) / h), 0), nz - 1)
+        # points are inside the box (the same division as the queries' cells)
+        ix = min(int((points[i, 0] - lo[0]) / h), nx - 1)
+        iy = min(int((points[i, 1] - lo[1]) / h), ny - 1)
+        iz = min(int((points[i, 2] - lo[2]) / h), nz - 1)
         c = (iz * ny + iy) * nx + ix
         cell[i] = c
         start[c + 1] += 1

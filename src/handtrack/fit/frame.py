@@ -78,10 +78,11 @@ class FitSettings:
         energy by less than this fraction (the Newton decrement).
     noise_stop : bool
         Also stop at the energy's noise floor: when a step that the
-        quadratic model overpredicts (actual < half the predicted decrease)
-        gains less than ``ftol``, or a step that could gain at most a few
-        ``ftol`` fails (nearest points and closest ellipsoids switching make
-        the last fractions of a per cent noise, not progress).
+        quadratic model overpredicts (actual < half the predicted decrease),
+        or a nearly undamped one, gains less than ``ftol``, or a step that
+        could gain at most a few ``ftol`` fails (nearest points and closest
+        ellipsoids switching make the last fractions of a per cent noise, not
+        progress).
     xtol : float
         Stop when the step (in free parameters) is below this, relative.
     e1_points : int or None

@@ -167,6 +167,7 @@ def levenberg_marquardt(
     normal: bool = False,
     noise_stop: bool = False,
     noise_pred: float = 5.0,
+    noise_lam: float = 1e-2,
 ) -> LMResult:
     """Minimise ``0.5 |r(x)|^2`` by Levenberg-Marquardt with projection.
 
@@ -206,12 +207,14 @@ def levenberg_marquardt(
         Also stop (status ``'ftol'``) at the cost's noise floor, where the
         quadratic model no longer predicts what a step gains: after an
         accepted step that decreased the cost by less than ``ftol * cost``
-        and by less than half the predicted decrease, or after a rejected
-        step whose predicted decrease was below ``noise_pred * ftol * cost``.
+        and either by less than half the predicted decrease or while nearly
+        undamped (``lambda <= noise_lam``: Gauss-Newton itself gains no more),
+        or after a rejected step whose predicted decrease was below
+        ``noise_pred * ftol * cost``.
         For residuals that are not smooth at that scale (nearest points,
         closest ellipsoids switching), where the last steps would only
         trade noise.
-    noise_pred : float
+    noise_pred, noise_lam : float
         See ``noise_stop``.
     normal : bool
         ``fun(x)`` returns ``(r, H, g)`` with ``H = J^T J`` (n, n) and
@@ -276,6 +279,7 @@ def levenberg_marquardt(
         # predicted decrease of the quadratic model along the taken step
         pred = -(float(g @ step) + 0.5 * float(step @ (H @ step)))
         actual = cost - cost_new
+        lam_step = lam
         if np.isfinite(cost_new) and actual > 0.0:
             rho = actual / pred if pred > 0.0 else 0.0
             x, r, H, g, cost_old, cost = x_new, r_new, H_new, g_new, cost, cost_new
@@ -288,7 +292,7 @@ def levenberg_marquardt(
             if not predicted_stop and actual < ftol * cost_old:
                 status = "ftol"
                 break
-            if noise_stop and actual < ftol * cost_old and rho < 0.5:
+            if noise_stop and actual < ftol * cost_old and (rho < 0.5 or lam_step <= noise_lam):
                 status = "ftol"
                 break
         else:

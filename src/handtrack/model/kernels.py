@@ -869,9 +869,10 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
         g1 = GB[1, t]
         g2 = GB[2, t]
         i = order[j0 + t]
-        g_out[i, 0] = g0
-        g_out[i, 1] = g1
-        g_out[i, 2] = g2
+        if mode != 3:
+            g_out[i, 0] = g0
+            g_out[i, 1] = g1
+            g_out[i, 2] = g2
         if mode == 2:
             # translations, then the global rotation: -(w . (X x g) + v . g)
             J[i, 0] = -g0
@@ -936,6 +937,7 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
             v0 = tw[a, 3]
             v1 = tw[a, 4]
             v2 = tw[a, 5]
+            col = DM if mode == 2 else JB[nc]  # mode 3: straight into the block's rows
             for t in range(m):
                 G0 = GB[0, t]
                 G1 = GB[1, t]
@@ -943,14 +945,12 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                 X0 = xs[t]
                 X1 = ys[t]
                 X2 = zs[t]
-                DM[t] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
-                          + w2 * (X0 * G1 - X1 * G0) + v0 * G0 + v1 * G1 + v2 * G2)
+                col[t] = -(w0 * (X1 * G2 - X2 * G1) + w1 * (X2 * G0 - X0 * G2)
+                           + w2 * (X0 * G1 - X1 * G0) + v0 * G0 + v1 * G1 + v2 * G2)
             if mode == 2:
                 for t in range(m):
                     J[order[j0 + t], a] = DM[t]
             else:
-                for t in range(m):
-                    JB[nc, t] = DM[t]
                 cols[nc] = a
                 nc += 1
     if mode == 3:
