@@ -159,8 +159,13 @@ def one_versus_scipy(args, kw):
     variant, P, a0, fs = args[:4]
     fs1 = replace(fs, visibility_passes=1)  # one fixed energy for both
     samples, vp, extra = kw["model_samples"], kw["viewpoint"], kw.get("extra_terms", ())
-    r_ours, tc_o, _ = timed(lambda: fit_frame(variant, P, a0, fs1, model_samples=samples,
-                                              viewpoint=vp, extra_terms=extra))
+    # ours: the median of three runs (one run is 3 ms, at the mercy of one interruption;
+    # scipy's one run averages ~600 residual calls)
+    runs = [timed(lambda: fit_frame(variant, P, a0, fs1, model_samples=samples, viewpoint=vp,
+                                    extra_terms=extra)) for _ in range(3)]
+    r_ours = runs[0][0]
+    tc_o = float(np.median([t for _, t, _ in runs]))
+    first = runs[0][1]
     trace = []
     m = variant.model
 
@@ -180,7 +185,7 @@ def one_versus_scipy(args, kw):
 
     r_sp, tc_s, _ = timed(run_scipy)           # timed without the tracing's own cost
     run_scipy(traced=True)                      # when it reached which energy
-    return r_ours, tc_o, r_sp, tc_s, trace
+    return r_ours, tc_o, r_sp, tc_s, trace, first
 
 
 def versus_scipy(calls, quick):
@@ -189,27 +194,29 @@ def versus_scipy(calls, quick):
     print(f"2. ours vs scipy.optimize.least_squares(method='lm', 2-point FD Jacobian), "
           f"{n_sp} frames: the tracker's fits (its cloud, start and settings), one visibility "
           "pass")
-    w = [5, 7, 5, 8, 6, 6, 9, 6, 8, 8, 6]
-    print(line(["frame", "ours ms", "evals", "scipy ms", "calls", "ratio", "scipy 1%", "ratio",
-                "E ours", "E scipy", "dE %"], w))
+    w = [5, 7, 6, 5, 8, 6, 6, 9, 6, 8, 8, 6]
+    print(line(["frame", "ours ms", "1st ms", "evals", "scipy ms", "calls", "ratio", "scipy 1%",
+                "ratio", "E ours", "E scipy", "dE %"], w))
     rows = []
     for k, (args, kw) in enumerate(calls[:n_sp]):
-        r_ours, tc_o, r_sp, tc_s, trace = one_versus_scipy(args, kw)
+        r_ours, tc_o, r_sp, tc_s, trace, first = one_versus_scipy(args, kw)
         E_sp = float(r_sp.fun @ r_sp.fun)
         # when scipy first evaluated a point within 1 % of its final energy (the traced
         # run's fraction of its time, applied to the plain run's)
         t1 = tc_s * next(t for t, e in trace if e <= 1.01 * E_sp) / trace[-1][0]
         dE = 100.0 * (r_ours.energy - E_sp) / E_sp
-        rows.append((tc_o, tc_s, t1, dE))
-        print(line([k, f"{tc_o:.2f}", r_ours.n_eval, f"{tc_s:.0f}", len(trace),
+        rows.append((tc_o, tc_s, t1, dE, first))
+        print(line([k, f"{tc_o:.2f}", f"{first:.2f}", r_ours.n_eval, f"{tc_s:.0f}", len(trace),
                     f"{tc_s / tc_o:.0f}x", f"{t1:.1f}", f"{t1 / tc_o:.1f}x",
                     f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"], w))
-    t_o, t_s, t_1, dEs = (np.array(c) for c in zip(*rows, strict=True))
-    print(f"   median speed-up {np.median(t_s) / np.median(t_o):.0f}x (bar >= 100x); "
-          f"energy within {np.max(np.abs(dEs)):.2f} % of scipy's (bar 1 %); "
-          f"scipy stopped as soon as within 1 %: {np.median(t_1) / np.median(t_o):.1f}x")
-    print("   (calls: scipy's residual evaluations, its FD Jacobian's included; evals: ours, "
-          "each with the analytic Jacobian)\n")
+    t_o, t_s, t_1, dEs, t_f = (np.array(c) for c in zip(*rows, strict=True))
+    print(f"   median speed-up {np.median(t_s) / np.median(t_o):.0f}x (bar >= 100x; ours' first "
+          f"runs only: {np.median(t_s) / np.median(t_f):.0f}x); energy within "
+          f"{np.max(np.abs(dEs)):.2f} % of scipy's (bar 1 %); scipy stopped as soon as within "
+          f"1 %: {np.median(t_1) / np.median(t_o):.1f}x")
+    print("   (ours ms: median of three runs, 1st ms: the first; calls: scipy's residual "
+          "evaluations, its FD Jacobian's included; evals: ours, each with the analytic "
+          "Jacobian)\n")
 
 
 def main():

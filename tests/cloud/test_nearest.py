@@ -70,3 +70,14 @@ def test_bad_clouds_and_queries():
         NearestGrid(np.zeros((3, 3)), cell_mm=0.0)
     d, i = NearestGrid(np.eye(3)).query(np.array([[np.nan, 0, 0], [1.0, 0.0, 0.0]]))
     assert np.isinf(d[0]) and i[0] == -1 and d[1] == 0.0 and i[1] == 0
+
+
+def test_direction_is_the_unit_vector_from_the_nearest_point():
+    rng = np.random.default_rng(4)
+    P = rng.uniform(0, 50, (800, 3))
+    X = np.r_[rng.uniform(-10, 60, (300, 3)), P[:5]]  # the last five lie on cloud points
+    d, g = NearestGrid(P).distance_and_direction(X)
+    dt, it = cKDTree(P).query(X)
+    np.testing.assert_allclose(d, dt, atol=1e-12)
+    np.testing.assert_allclose(g[:300], (X[:300] - P[it[:300]]) / dt[:300, None], atol=1e-12)
+    np.testing.assert_array_equal(g[300:], 0.0)

@@ -295,12 +295,13 @@ def test_normal_equations_equal_the_jacobian_route(palm, robust, scale):
     a = random_pose(model, RNG)
     X = points_near(model, a, 3000, RNG)
     d, _, J = model.distance_and_jacobian(X, a)
-    d3, H, b = model.distance_normal_equations(X, a, robust_mm=robust, scale=scale)
+    d3, H, b, r3 = model.distance_normal_equations(X, a, robust_mm=robust, scale=scale)
     np.testing.assert_array_equal(d3, d)
     r, Jr = huber(d, J.copy(), robust) if robust is not None else (d, J)
     if robust is not None:
         assert np.any(np.abs(d) > robust)  # the outlier rows are exercised
     r, Jr = scale * r, scale * Jr
+    np.testing.assert_allclose(r3, r, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(H, Jr.T @ Jr, rtol=1e-10, atol=1e-10 * np.abs(H).max())
     np.testing.assert_allclose(b, Jr.T @ r, rtol=1e-10, atol=1e-10 * np.abs(b).max())
     np.testing.assert_array_equal(H, H.T)
@@ -310,4 +311,4 @@ def test_normal_equations_refuse_threads():
     model = HandModel.full(default_hand())
     with pytest.raises(ValueError, match="one core"):
         model._metaball(np.zeros((4, 3)), model.zero_pose(), 3, True,
-                        (0.0, 1.0, np.zeros((26, 26)), np.zeros(26)))
+                        (0.0, 1.0, np.zeros((26, 26)), np.zeros(26), np.zeros(4)))

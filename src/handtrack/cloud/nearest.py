@@ -193,6 +193,22 @@ def _query(X, start, P, order, occupied, lo, h, dims, max_d2, d_out, i_out):
             i_out[q] = order[bi]
 
 
+@njit(cache=True)
+def _directions(X, points, idx, d, out):
+    """Unit vectors from each query's nearest point to it (0 where they coincide)."""
+    for q in range(X.shape[0]):
+        i = idx[q]
+        if i < 0 or not d[q] > 0.0:
+            out[q, 0] = 0.0
+            out[q, 1] = 0.0
+            out[q, 2] = 0.0
+            continue
+        inv = 1.0 / d[q]
+        out[q, 0] = (X[q, 0] - points[i, 0]) * inv
+        out[q, 1] = (X[q, 1] - points[i, 1]) * inv
+        out[q, 2] = (X[q, 2] - points[i, 2]) * inv
+
+
 class NearestGrid:
     """The points of a cloud binned in cubic cells, for exact nearest-point queries.
 
@@ -271,3 +287,15 @@ class NearestGrid:
         _query(Xq, self._start, self._sorted, self._order, self._occupied, self.origin,
                self.cell_mm, self.dims, md2, d, idx)
         return d, idx
+
+    def distance_and_direction(self, X):
+        """Distance to the nearest point (M,) and the unit vector from it (M, 3).
+
+        The vector is the gradient of the distance at ``X`` (zero where ``X``
+        is a cloud point).
+        """
+        Xq = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
+        d, idx = self.query(Xq)
+        g = np.empty((Xq.shape[0], 3))
+        _directions(Xq, self.points, idx, d, g)
+        return d, g

@@ -196,12 +196,7 @@ class NearestCloudPoint:
 
     def __call__(self, X):
         """Distance (M,) in mm and its gradient (M, 3): the unit vector from the nearest point."""
-        X = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
-        d, i = self.grid.query(X)
-        diff = X - np.take(self.points, i, axis=0)
-        dd = d[:, None]
-        g = np.divide(diff, dd, out=np.zeros_like(diff), where=dd > 0.0)
-        return d, g
+        return self.grid.distance_and_direction(X)
 
 
 def make_field(points, mode: str = "edt", voxel_mm: float = 2.5, margin_mm: float = 20.0):

@@ -141,10 +141,8 @@ class CloudToModel:
 
     def normal_equations(self, model, state, scale: float = 1.0):
         """Rows ``scale * r`` (N,) and their ``J^T J`` (P, P), ``J^T r`` (P,), no (N, P) array."""
-        d, H, b = model.distance_normal_equations(self.points, state, self.robust_mm, scale)
-        if self.robust_mm is not None:
-            d, _ = huber(d, None, self.robust_mm)
-        return d * scale, H, b
+        _, H, b, r = model.distance_normal_equations(self.points, state, self.robust_mm, scale)
+        return r, H, b
 
 
 class ModelToCloud:

@@ -156,7 +156,7 @@ class HandModel:
         g = np.empty((n if mode >= 1 else 0, 3))
         J = np.empty((n if mode == 2 else 0, m.n_params))
         if normal is None:
-            normal = (0.0, 1.0, np.zeros((0, 0)), np.zeros(0))
+            normal = (0.0, 1.0, np.zeros((0, 0)), np.zeros(0), np.zeros(0))
         if parallel:
             from handtrack.model.kernels_parallel import metaball_fast_parallel as run
         else:
@@ -224,13 +224,17 @@ class HandModel:
             ``J^T J`` of the scaled (robust) rows.
         b : ndarray, shape (P,)
             ``J^T r``.
+        r : ndarray, shape (N,)
+            The scaled (robust) rows.
         """
         P = self.n_params
         H = np.zeros((P, P))
         b = np.zeros(P)
+        X = self._points(points)
+        r = np.empty(X.shape[0])
         c = float(robust_mm) if robust_mm is not None else 0.0
-        d, _, _, _ = self._metaball(points, params, 3, False, (c, float(scale), H, b))
-        return d, H, b
+        d, _, _, _ = self._metaball(X, params, 3, False, (c, float(scale), H, b, r))
+        return d, H, b, r
 
     def closest_ellipsoid(self, points, params) -> np.ndarray:
         """Index of each point's closest ellipsoid (by ``d3``), shape (N,).

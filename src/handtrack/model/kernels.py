@@ -762,9 +762,9 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
     """Pass 2 for the points ``order[j0:j0 + m]``, all closest to ellipsoid ``g``.
 
     ``mode`` 0: distance, 1: and its gradient, 2: and the Jacobian, 3: and,
-    instead of the Jacobian, its normal equations: ``normal = (c, s, H, b)``
-    gets ``H += J'^T J'`` and ``b += J'^T r'`` for the rows ``r' = s
-    sign(d) sqrt(rho(d))``, ``J' = s rho'(d) / (2 sqrt(rho)) J`` (Huber's
+    instead of the Jacobian, its normal equations: ``normal = (c, s, H, b,
+    r)`` gets ``H += J'^T J'``, ``b += J'^T r'`` and ``r = r'`` for the rows
+    ``r' = s sign(d) sqrt(rho(d))``, ``J' = s rho'(d) / (2 sqrt(rho)) J`` (Huber's
     ``rho`` of scale ``c``; plain squares when ``c <= 0``), without writing
     ``J``. The scratch arrays hold one block (columns ``0..m``).
     """
@@ -960,9 +960,10 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
 @njit(cache=True, fastmath=True)
 def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
     """Add one block's rows (``JB[:nc, :m]``, columns ``cols``) to the normal equations."""
-    c, s, H, b = normal
+    c, s, H, b, r_out = normal
     for t in range(m):
-        d = d_out[order[j0 + t]]
+        i = order[j0 + t]
+        d = d_out[i]
         ad = abs(d)
         if c > 0.0 and ad > c:
             q = math.sqrt(2.0 * c * ad - c * c)
@@ -971,6 +972,7 @@ def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
         else:
             RR[t] = s * d
             AL[t] = s
+        r_out[i] = RR[t]
     for p in range(nc):
         for t in range(m):
             JB[p, t] *= AL[t]
@@ -1051,9 +1053,9 @@ def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out
         normal equations of the Jacobian (see :func:`_metaball_block`).
     best, d_out, g_out, J : outputs (N,), (N,), (N, 3), (N, P); ``g_out``
         and ``J`` are only written when ``mode`` asks for them.
-    normal : tuple (c, s, H (P, P), b (P,))
-        Mode 3: Huber scale (<= 0: none), row scale, and the normal
-        equations, added to.
+    normal : tuple (c, s, H (P, P), b (P,), r (N,))
+        Mode 3: Huber scale (<= 0: none), row scale, the normal equations
+        (added to) and the scaled (robust) rows (written).
     """
     sel, nsel, tb, tb_slots, zero_cols = prep
     E = C.shape[0]
