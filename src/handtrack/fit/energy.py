@@ -213,6 +213,21 @@ class ModelToCloud:
                                                scale)
 
 
+@njit(cache=True)
+def _facing(X, bones, Rb, normals, V):
+    """Whether each point's outward normal ``Rb[bone] @ n`` faces the viewpoint ``V``."""
+    M = X.shape[0]
+    out = np.empty(M, dtype=np.bool_)
+    for m in range(M):
+        R = Rb[bones[m]]
+        s = 0.0
+        for i in range(3):
+            ni = R[i, 0] * normals[m, 0] + R[i, 1] * normals[m, 1] + R[i, 2] * normals[m, 2]
+            s += ni * (X[m, i] - V[i])
+        out[m] = s < 0.0
+    return out
+
+
 @njit(cache=True, fastmath=True)
 def _occluded(X, V, C, W, H, tol):
     """Whether the segment V -> X enters an ellipsoid more than ``tol`` before X.
@@ -292,10 +307,9 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
                          "'occlusion'")
     st = model.pose(state)
     X = model.attached_points(local, bones, st)
-    n = np.einsum("mij,mj->mi", st.Rb[bones], normals)
     V = np.asarray(viewpoint, dtype=np.float64).reshape(3)
-    ray = X - V
-    mask = np.einsum("mi,mi->m", n, ray) < 0.0
+    mask = _facing(X, np.ascontiguousarray(bones, dtype=np.int64), st.Rb,
+                   np.ascontiguousarray(normals, dtype=np.float64), V)
     if mode == "normal" or not mask.any():
         return mask
     idx = np.flatnonzero(mask)

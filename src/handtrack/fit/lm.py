@@ -139,6 +139,21 @@ def _damped_free(H, g, lam, diag_floor, free):
     return delta, ok
 
 
+@njit(cache=True)
+def _decrease(H, g, step):
+    """Decrease of the quadratic model along ``step``: ``-(g . s + s . H s / 2)``."""
+    n = g.shape[0]
+    q = 0.0
+    lin = 0.0
+    for i in range(n):
+        lin += g[i] * step[i]
+        hs = 0.0
+        for j in range(n):
+            hs += H[i, j] * step[j]
+        q += step[i] * hs
+    return -(lin + 0.5 * q)
+
+
 def _solve(H, g, lam, diag_floor, free):
     """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates (D = diag H, floored)."""
     delta, ok = _damped_free(H, g, float(lam), float(diag_floor), free)
@@ -243,6 +258,7 @@ def levenberg_marquardt(
     n_acc = 0
     need_system = True
     status = "max_iter"
+    all_free = np.ones(x.shape[0], dtype=bool)
     while True:
         if n_iter >= max_iter:
             status = "max_iter"
@@ -250,26 +266,26 @@ def levenberg_marquardt(
         if need_system:
             diag_floor = 1e-12 * max(float(np.max(np.diagonal(H), initial=0.0)), 1e-300)
             need_system = False
-        free = np.ones(x.shape[0], dtype=bool)
+        free = all_free
         delta = _solve(H, g, lam, diag_floor, free)
         x_new = np.asarray(proj(x + delta), dtype=np.float64)
         # freeze coordinates the projection stopped dead, then solve again
         blocked = (x_new == x) & (delta != 0.0)
         if blocked.any():
-            free &= ~blocked
+            free = ~blocked
             delta = _solve(H, g, lam, diag_floor, free)
             x_new = np.asarray(proj(x + delta), dtype=np.float64)
-        if free.any() and np.max(np.abs(g[free])) < gtol:
+        if free.any() and np.max(np.abs(g[free] if free is not all_free else g)) < gtol:
             status = "gtol"
             break
         if predicted_stop and n_acc > 0:
             # Newton decrement: what an undamped step could still gain at best
             d0 = _solve(H, g, 1e-9, diag_floor, free)
-            if -(float(g @ d0) + 0.5 * float(d0 @ (H @ d0))) < ftol * cost:
+            if _decrease(H, g, d0) < ftol * cost:
                 status = "ftol"
                 break
         step = x_new - x
-        if np.linalg.norm(step) < xtol * (xtol + np.linalg.norm(x)):
+        if float(step @ step) < (xtol * (xtol + float(np.sqrt(x @ x)))) ** 2:
             status = "xtol"
             break
         n_iter += 1
@@ -277,7 +293,7 @@ def levenberg_marquardt(
         n_eval += 1
         cost_new = 0.5 * float(r_new @ r_new)
         # predicted decrease of the quadratic model along the taken step
-        pred = -(float(g @ step) + 0.5 * float(step @ (H @ step)))
+        pred = _decrease(H, g, step)
         actual = cost - cost_new
         lam_step = lam
         if np.isfinite(cost_new) and actual > 0.0:
