@@ -187,9 +187,9 @@ def test_objective_energy_is_the_normalised_weighted_sum(model, samples):
         Objective([e1, e2], [1.0])
 
 
-@pytest.mark.parametrize("robust", [None, 3.0])
-def test_objective_normal_equations_equal_the_stacked_jacobian(model, samples, robust):
-    """Term by term (E1's fused kernel, E2's and a prior's from their J) = J^T J, J^T r."""
+@pytest.mark.parametrize("robust,field", [(None, "nearest"), (3.0, "nearest"), (3.0, "edt")])
+def test_objective_normal_equations_equal_the_stacked_jacobian(model, samples, robust, field):
+    """Term by term (E1's and E2's compiled sums, a prior's from its J) = J^T J, J^T r."""
     from handtrack.fit.prior import TemporalPrior
 
     a = bent_pose(model)
@@ -200,7 +200,8 @@ def test_objective_normal_equations_equal_the_stacked_jacobian(model, samples, r
     b[PARAM_INDEX["index_pip_flex"]] += 0.3
     b[:3] += 4.0
     obj = Objective([CloudToModel(cloud, robust_mm=robust),
-                     ModelToCloud(samples, NearestCloudPoint(cloud), robust_mm=robust),
+                     ModelToCloud(samples, make_field(cloud, field, voxel_mm=2.0),
+                                  robust_mm=robust),
                      TemporalPrior(a)], [0.7, 0.3, 0.5])
     r, J = obj.residuals(model, b)
     r2, H, g = obj.normal_equations(model, b)

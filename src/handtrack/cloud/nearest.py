@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["NearestGrid"]
+__all__ = ["NearestGrid", "nearest_kernel"]
 
 
 @njit(cache=True)
@@ -288,6 +288,16 @@ class NearestGrid:
                self.cell_mm, self.dims, md2, d, idx)
         return d, idx
 
+    @property
+    def arrays(self) -> tuple:
+        """The grid for compiled callers of :func:`nearest_kernel`.
+
+        ``(start, sorted points, order, occupied cells, origin, cell edge, dims,
+        points)``.
+        """
+        return (self._start, self._sorted, self._order, self._occupied, self.origin,
+                self.cell_mm, self.dims, self.points)
+
     def distance_and_direction(self, X):
         """Distance to the nearest point (M,) and the unit vector from it (M, 3).
 
@@ -299,3 +309,15 @@ class NearestGrid:
         g = np.empty((Xq.shape[0], 3))
         _directions(Xq, self.points, idx, d, g)
         return d, g
+
+
+@njit(cache=True)
+def nearest_kernel(X, grid, d_out, i_out, g_out):
+    """Compiled queries of a :class:`NearestGrid` (``grid = NearestGrid.arrays``).
+
+    Writes the distance (M,), the nearest point's index (M,) and the unit
+    vector from it (M, 3) of every ``X`` (M, 3).
+    """
+    start, P, order, occupied, lo, h, dims, points = grid
+    _query(X, start, P, order, occupied, lo, h, dims, np.inf, d_out, i_out)
+    _directions(X, points, i_out, d_out, g_out)

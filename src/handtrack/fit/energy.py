@@ -50,6 +50,9 @@ from typing import NamedTuple, Protocol, Sequence
 import numpy as np
 from numba import njit
 
+from handtrack.cloud.nearest import nearest_kernel
+from handtrack.model.kernels import attached_normal, attached_points
+
 
 class SurfaceSamples(NamedTuple):
     """Points on the model's surface, each fixed to a bone (the E2 term's model points).
@@ -204,13 +207,35 @@ class ModelToCloud:
 
     def normal_equations(self, model, state, scale: float = 1.0):
         """Rows ``scale * r`` (M,) and their ``J^T J`` (P, P), ``J^T r`` (P,), no (M, P) array."""
+        P = model.n_params
         if len(self) == 0:
-            P = model.n_params
             return np.zeros(0), np.zeros((P, P)), np.zeros(P)
+        grid = getattr(self.field, "grid", None)
+        if grid is not None:  # the nearest cloud point: one compiled pass
+            H = np.zeros((P, P))
+            b = np.zeros(P)
+            r = np.empty(len(self))
+            c = float(self.robust_mm) if self.robust_mm is not None else 0.0
+            _nearest_normal(self._local, self._bones, model.attached_arrays(state), grid.arrays,
+                            c, float(scale), H, b, r)
+            return r, H, b
         X = model.attached_points(self._local, self._bones, state)
         d, grad = self.field(X)
         return model.attached_normal_equations(X, self._bones, state, grad, d, self.robust_mm,
                                                scale)
+
+
+@njit(cache=True)
+def _nearest_normal(local, bones, attached, grid, c, s, H, b, r):
+    """E2 with the nearest cloud point: attached points, nearest points, normal equations."""
+    bone_origin, Rb, cb, bone_params, tw = attached
+    X = attached_points(local, bones, bone_origin, Rb, cb)
+    M = X.shape[0]
+    d = np.empty(M)
+    idx = np.empty(M, dtype=np.int64)
+    g = np.empty((M, 3))
+    nearest_kernel(X, grid, d, idx, g)
+    attached_normal(X, g, d, bones, bone_params, tw, c, s, H, b, r)
 
 
 @njit(cache=True)

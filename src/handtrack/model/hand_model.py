@@ -280,6 +280,17 @@ class HandModel:
             return X
         return X, kernels.attached_jacobian(X, bones, m.bone_params, st.twists, m.n_params)
 
+    def attached_arrays(self, params) -> tuple:
+        """What compiled code needs to move points fixed to bones, at a pose.
+
+        ``(bone_origin (B, 3), Rb (B, 3, 3), cb (B, 3), bone_params (B, Q),
+        twists (P, 6))`` for :func:`handtrack.model.kernels.attached_points`
+        and :func:`handtrack.model.kernels.attached_normal`.
+        """
+        st = self.pose(params)
+        m = self.arch
+        return m.bone_origin, st.Rb, st.cb, m.bone_params, st.twists
+
     def attached_normal_equations(self, X, bones, params, grad, d, robust_mm=None,
                                   scale: float = 1.0):
         """Normal equations of residuals of points fixed to bones, without their Jacobian.
