@@ -353,25 +353,31 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
     vp = s.viewpoint if viewpoint is None else viewpoint
     obj = build_objective(model, pts, a0, s, model_samples, vp, extra_terms)
 
+    A = np.asarray(variant.A)
+    identity = (A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(A.shape[0]))
+                and not np.any(variant.b))
+
     def project(x):
         x = variant.project(x)
-        full = variant.to_full(x)
-        if float(full[3:6] @ full[3:6]) > np.pi * np.pi:
+        rot = x[3:6] if identity else variant.to_full(x)[3:6]
+        if float(rot @ rot) > np.pi * np.pi:
+            full = variant.to_full(x)
             full[3:6] = wrap_rotvec(full[3:6])
             x = variant.project(variant.from_full(full))
         return x
 
-    A = np.asarray(variant.A)
-    identity = A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(A.shape[0]))
     cache = {}
+
+    def evaluate(x):
+        r, H, g = obj.normal_equations(model, x if identity else variant.to_full(x))
+        return (r, H, g) if identity else (r, A.T @ H @ A, A.T @ g)
 
     def fun(x):
         # the full stage starts where the rigid stage stopped: reuse that evaluation
         key = np.asarray(x, dtype=np.float64).tobytes()
         if key in cache:
             return cache[key]
-        r, H, g = obj.normal_equations(model, variant.to_full(x))
-        out = (r, H, g) if identity else (r, A.T @ H @ A, A.T @ g)
+        out = evaluate(x)
         best = cache.get("best")
         c = float(out[0] @ out[0])
         cache.clear()
@@ -420,9 +426,10 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             mask = new
             e2.set_mask(mask)
             cache.clear()
-        res = levenberg_marquardt(fun, x0, project=project, max_iter=s.max_iter,
-                                  ftol=s.ftol, xtol=s.xtol, damping0=s.damping0, normal=True,
-                                  noise_stop=s.noise_stop)
+        # the cache only lets the full stage reuse the rigid stage's last evaluation
+        res = levenberg_marquardt(fun if s.rigid_iter > 0 else evaluate, x0, project=project,
+                                  max_iter=s.max_iter, ftol=s.ftol, xtol=s.xtol,
+                                  damping0=s.damping0, normal=True, noise_stop=s.noise_stop)
         n_iter += res.n_iter
         n_eval += res.n_eval
         x0 = res.x

@@ -278,8 +278,9 @@ def levenberg_marquardt(
         if free.any() and np.max(np.abs(g[free] if free is not all_free else g)) < gtol:
             status = "gtol"
             break
-        if predicted_stop and n_acc > 0:
-            # Newton decrement: what an undamped step could still gain at best
+        if predicted_stop and n_acc > 0 and _decrease(H, g, delta) < ftol * cost:
+            # Newton decrement: what an undamped step could still gain at best (at least
+            # what the damped step gains, so only worth solving for when that is small)
             d0 = _solve(H, g, 1e-9, diag_floor, free)
             if _decrease(H, g, d0) < ftol * cost:
                 status = "ftol"
