@@ -192,7 +192,7 @@ class NearestCloudPoint:
     def __init__(self, points):
         self.points = _as_points(points)
         # a grid of cells builds ~10x faster than a k-d tree and queries as fast near the cloud
-        self.grid = NearestGrid(self.points)
+        self.grid = NearestGrid(self.points, cells_per_point=1.0)
 
     def __call__(self, X):
         """Distance (M,) in mm and its gradient (M, 3): the unit vector from the nearest point."""

@@ -200,7 +200,9 @@ class ModelToCloud:
             J = np.einsum("mi,mip->mp", grad, JX)
         else:
             X = model.attached_points(self._local, self._bones, state)
-            r, J = self.field(X)[0], None
+            grid = getattr(self.field, "grid", None)  # the distances alone, when they can be
+            r = grid.query(X)[0] if grid is not None else self.field(X)[0]
+            J = None
         if self.robust_mm is not None:
             r, J = huber(r, J, self.robust_mm)
         return r, J

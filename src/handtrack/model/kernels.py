@@ -976,20 +976,54 @@ def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
     for p in range(nc):
         for t in range(m):
             JB[p, t] *= AL[t]
-    for p in range(nc):
-        ca = cols[p]
-        acc = 0.0
-        for t in range(m):
-            acc += JB[p, t] * RR[t]
-        b[ca] += acc
-        for q in range(p, nc):
-            cb = cols[q]
-            acc = 0.0
+    # rows two at a time: each pass over the block feeds two sums per load of row q
+    p = 0
+    while p < nc:
+        c0 = cols[p]
+        if p + 1 == nc:
+            a00 = 0.0
+            b0 = 0.0
             for t in range(m):
-                acc += JB[p, t] * JB[q, t]
-            H[ca, cb] += acc
-            if cb != ca:
-                H[cb, ca] += acc
+                x = JB[p, t]
+                a00 += x * x
+                b0 += x * RR[t]
+            H[c0, c0] += a00
+            b[c0] += b0
+            break
+        c1 = cols[p + 1]
+        a00 = 0.0
+        a01 = 0.0
+        a11 = 0.0
+        b0 = 0.0
+        b1 = 0.0
+        for t in range(m):
+            x = JB[p, t]
+            y = JB[p + 1, t]
+            rr = RR[t]
+            a00 += x * x
+            a01 += x * y
+            a11 += y * y
+            b0 += x * rr
+            b1 += y * rr
+        H[c0, c0] += a00
+        H[c0, c1] += a01
+        H[c1, c0] += a01
+        H[c1, c1] += a11
+        b[c0] += b0
+        b[c1] += b1
+        for q in range(p + 2, nc):
+            cq = cols[q]
+            s0 = 0.0
+            s1 = 0.0
+            for t in range(m):
+                z = JB[q, t]
+                s0 += JB[p, t] * z
+                s1 += JB[p + 1, t] * z
+            H[c0, cq] += s0
+            H[cq, c0] += s0
+            H[c1, cq] += s1
+            H[cq, c1] += s1
+        p += 2
 
 
 @njit(cache=True)
