@@ -209,6 +209,25 @@ def _directions(X, points, idx, d, out):
         out[q, 2] = (X[q, 2] - points[i, 2]) * inv
 
 
+@njit(cache=True)
+def _cell_edge(lo, hi, n, cells_per_point):
+    """The cell edge giving at most about ``cells_per_point * n`` cells over the box."""
+    ext = hi - lo
+    limit = max(cells_per_point * n, 1.0)
+    side = max(ext.max(), 1e-9)
+    vol = 1.0
+    for a in range(3):
+        vol *= max(ext[a], 1e-3 * side)
+    h = (vol / limit) ** (1.0 / 3.0)
+    while True:
+        cells = 1.0
+        for a in range(3):
+            cells *= math.floor(ext[a] / h) + 1.0
+        if cells <= limit:
+            return h
+        h *= 1.25
+
+
 class NearestGrid:
     """The points of a cloud binned in cubic cells, for exact nearest-point queries.
 
@@ -239,13 +258,8 @@ class NearestGrid:
         if not finite:
             raise ValueError("the cloud holds non-finite coordinates")
         ext = hi - lo
-        limit = max(cells_per_point * n, 1.0)
         if cell_mm is None:
-            side = max(float(ext.max()), 1e-9)
-            vol = float(np.prod(np.maximum(ext, 1e-3 * side)))
-            h = (vol / limit) ** (1.0 / 3.0)
-            while np.prod(np.floor(ext / h) + 1.0) > limit:
-                h *= 1.25
+            h = _cell_edge(lo, hi, float(n), float(cells_per_point))
         else:
             h = float(cell_mm)
             if not h > 0:

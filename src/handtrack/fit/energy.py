@@ -240,33 +240,30 @@ def _nearest_normal(local, bones, attached, grid, c, s, H, b, r):
     attached_normal(X, g, d, bones, bone_params, tw, c, s, H, b, r)
 
 
-@njit(cache=True)
-def _facing(X, bones, Rb, normals, V):
-    """Whether each point's outward normal ``Rb[bone] @ n`` faces the viewpoint ``V``."""
+@njit(cache=True, fastmath=True)
+def _visible(X, bones, Rb, normals, V, C, A, H, tol, occlusion):
+    """Which points face the viewpoint and, with ``occlusion``, are hidden by no ellipsoid.
+
+    Facing: the outward normal ``Rb[bone] @ n`` points toward ``V``. Hidden:
+    the segment ``V -> X`` enters an ellipsoid more than ``tol`` before ``X``;
+    each ellipsoid is the unit sphere in its frame ``p = A (P - C) / H``
+    (``A`` world -> local), so the line of sight ``V + t u`` (``|u| = 1``)
+    enters it at the smaller root of ``|o + t d|^2 = 1``.
+    """
     M = X.shape[0]
-    out = np.empty(M, dtype=np.bool_)
+    E = C.shape[0]
+    out = np.zeros(M, dtype=np.bool_)
     for m in range(M):
         R = Rb[bones[m]]
         s = 0.0
         for i in range(3):
             ni = R[i, 0] * normals[m, 0] + R[i, 1] * normals[m, 1] + R[i, 2] * normals[m, 2]
             s += ni * (X[m, i] - V[i])
-        out[m] = s < 0.0
-    return out
-
-
-@njit(cache=True, fastmath=True)
-def _occluded(X, V, C, W, H, tol):
-    """Whether the segment V -> X enters an ellipsoid more than ``tol`` before X.
-
-    Each ellipsoid is the unit sphere in its frame ``p = W^T (P - C) / H``; the
-    line of sight ``V + t u`` (``|u| = 1``) enters it at the smaller root of
-    ``|o + t d|^2 = 1``.
-    """
-    M = X.shape[0]
-    E = C.shape[0]
-    out = np.zeros(M, dtype=np.bool_)
-    for m in range(M):
+        if not s < 0.0:
+            continue
+        out[m] = True
+        if not occlusion:
+            continue
         u0 = X[m, 0] - V[0]
         u1 = X[m, 1] - V[1]
         u2 = X[m, 2] - V[2]
@@ -281,9 +278,9 @@ def _occluded(X, V, C, W, H, tol):
             qb = 0.0
             qc = -1.0
             for k in range(3):
-                w0 = W[e, 0, k]
-                w1 = W[e, 1, k]
-                w2 = W[e, 2, k]
+                w0 = A[e, k, 0]
+                w1 = A[e, k, 1]
+                w2 = A[e, k, 2]
                 o = (w0 * (V[0] - C[e, 0]) + w1 * (V[1] - C[e, 1])
                      + w2 * (V[2] - C[e, 2])) / H[e, k]
                 d = (w0 * u0 + w1 * u1 + w2 * u2) / H[e, k]
@@ -295,7 +292,7 @@ def _occluded(X, V, C, W, H, tol):
                 continue
             t_in = (-qb - math.sqrt(disc)) / qa
             if 0.0 < t_in < tX - tol:
-                out[m] = True
+                out[m] = False
                 break
     return out
 
@@ -335,16 +332,9 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     st = model.pose(state)
     X = model.attached_points(local, bones, st)
     V = np.asarray(viewpoint, dtype=np.float64).reshape(3)
-    mask = _facing(X, np.ascontiguousarray(bones, dtype=np.int64), st.Rb,
-                   np.ascontiguousarray(normals, dtype=np.float64), V)
-    if mode == "normal" or not mask.any():
-        return mask
-    idx = np.flatnonzero(mask)
-    C, W, H = model.ellipsoids(st)            # (E, 3), (E, 3, 3) columns = axes, (E, 3)
-    occluded = _occluded(np.ascontiguousarray(X[idx]), V, np.ascontiguousarray(C),
-                         np.ascontiguousarray(W), np.ascontiguousarray(H), float(tol_mm))
-    mask[idx[occluded]] = False
-    return mask
+    return _visible(X, np.ascontiguousarray(bones, dtype=np.int64), st.Rb,
+                    np.ascontiguousarray(normals, dtype=np.float64), V, st.centers,
+                    st.world_to_local, model.arch.ell_half, float(tol_mm), mode == "occlusion")
 
 
 class Objective:
