@@ -29,22 +29,24 @@ from numba import njit
 __all__ = ["NearestGrid", "nearest_kernel"]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _bounds(points):
     """Lowest and highest coordinates (3,), (3,), and whether all are finite."""
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    finite = True
+    x0 = y0 = z0 = np.inf
+    x1 = y1 = z1 = -np.inf
+    bad = 0.0
     for i in range(points.shape[0]):
-        for a in range(3):
-            v = points[i, a]
-            if not math.isfinite(v):
-                finite = False
-            if v < lo[a]:
-                lo[a] = v
-            if v > hi[a]:
-                hi[a] = v
-    return lo, hi, finite
+        x = points[i, 0]
+        y = points[i, 1]
+        z = points[i, 2]
+        bad += (x - x) + (y - y) + (z - z)  # nan as soon as one is inf or nan
+        x0 = min(x0, x)
+        y0 = min(y0, y)
+        z0 = min(z0, z)
+        x1 = max(x1, x)
+        y1 = max(y1, y)
+        z1 = max(z1, z)
+    return np.array([x0, y0, z0]), np.array([x1, y1, z1]), bad == 0.0
 
 
 @njit(cache=True)
@@ -54,11 +56,12 @@ def _build(points, lo, h, dims):
     nx, ny, nz = dims[0], dims[1], dims[2]
     cell = np.empty(n, np.int64)
     start = np.zeros(nx * ny * nz + 1, np.int64)
+    inv = 1.0 / h
     for i in range(n):
-        # points are inside the box (the same division as the queries' cells)
-        ix = min(int((points[i, 0] - lo[0]) / h), nx - 1)
-        iy = min(int((points[i, 1] - lo[1]) / h), ny - 1)
-        iz = min(int((points[i, 2] - lo[2]) / h), nz - 1)
+        # points are inside the box (the same scaling as the queries' cells)
+        ix = min(int((points[i, 0] - lo[0]) * inv), nx - 1)
+        iy = min(int((points[i, 1] - lo[1]) * inv), ny - 1)
+        iz = min(int((points[i, 2] - lo[2]) * inv), nz - 1)
         c = (iz * ny + iy) * nx + ix
         cell[i] = c
         start[c + 1] += 1
@@ -99,15 +102,16 @@ def _query(X, start, P, order, occupied, lo, h, dims, max_d2, d_out, i_out):
     nx, ny, nz = dims[0], dims[1], dims[2]
     n_occ = occupied.shape[0]
     box = np.empty(n_occ)
+    inv = 1.0 / h
     for q in range(X.shape[0]):
         px, py, pz = X[q, 0], X[q, 1], X[q, 2]
         if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
             d_out[q] = np.inf
             i_out[q] = -1
             continue
-        fx = (px - lo[0]) / h
-        fy = (py - lo[1]) / h
-        fz = (pz - lo[2]) / h
+        fx = (px - lo[0]) * inv
+        fy = (py - lo[1]) * inv
+        fz = (pz - lo[2]) * inv
         cx = min(max(int(math.floor(fx)), 0), nx - 1)
         cy = min(max(int(math.floor(fy)), 0), ny - 1)
         cz = min(max(int(math.floor(fz)), 0), nz - 1)

@@ -387,7 +387,7 @@ class Objective:
         return r, J
 
     def _scale(self, w, n):
-        return np.sqrt(w / n) if self.normalise else np.sqrt(w)
+        return math.sqrt(w / n) if self.normalise else math.sqrt(w)
 
     def normal_equations(self, model, params):
         """Stacked scaled residuals (m,) and the normal equations ``J^T J`` (P, P), ``J^T r`` (P,).

@@ -153,7 +153,7 @@ class HandModel:
         n = X.shape[0]
         best = np.empty(n, dtype=np.int64)
         d = np.empty(n)
-        g = np.empty((n if mode >= 1 else 0, 3))
+        g = np.empty((n if mode in (1, 2) else 0, 3))  # mode 3 needs no gradient out
         J = np.empty((n if mode == 2 else 0, m.n_params))
         if normal is None:
             normal = (0.0, 1.0, np.zeros((0, 0)), np.zeros(0), np.zeros(0))
