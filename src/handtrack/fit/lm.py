@@ -135,8 +135,37 @@ def _damped_free(H, g, lam, diag_floor, free):
         rhs[i] = -g[idx[i]]
     d, ok = _cholesky_solve(M, rhs)
     for i in range(k):
+        if not np.isfinite(d[i]):
+            ok = False
         delta[idx[i]] = d[i]
     return delta, ok
+
+
+@njit(cache=True)
+def _blocked(x_new, x, delta):
+    """Coordinates the projection stopped dead (a step asked, none taken), and whether any."""
+    n = x.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    anyb = False
+    for i in range(n):
+        if x_new[i] == x[i] and delta[i] != 0.0:
+            out[i] = True
+            anyb = True
+    return out, anyb
+
+
+@njit(cache=True)
+def _step_small(x_new, x, xtol):
+    """``|x_new - x| < xtol (xtol + |x|)``, and the step."""
+    n = x.shape[0]
+    step = np.empty(n)
+    s2 = 0.0
+    x2 = 0.0
+    for i in range(n):
+        step[i] = x_new[i] - x[i]
+        s2 += step[i] * step[i]
+        x2 += x[i] * x[i]
+    return step, s2 < (xtol * (xtol + np.sqrt(x2))) ** 2
 
 
 @njit(cache=True)
@@ -157,7 +186,7 @@ def _decrease(H, g, step):
 def _solve(H, g, lam, diag_floor, free):
     """Solve ``(H + lam D) delta = -g`` over the ``free`` coordinates (D = diag H, floored)."""
     delta, ok = _damped_free(H, g, float(lam), float(diag_floor), free)
-    if ok and np.all(np.isfinite(delta)):
+    if ok:
         return delta
     idx = np.flatnonzero(free)
     Hf = H[np.ix_(idx, idx)]
@@ -270,8 +299,8 @@ def levenberg_marquardt(
         delta = _solve(H, g, lam, diag_floor, free)
         x_new = np.asarray(proj(x + delta), dtype=np.float64)
         # freeze coordinates the projection stopped dead, then solve again
-        blocked = (x_new == x) & (delta != 0.0)
-        if blocked.any():
+        blocked, any_blocked = _blocked(x_new, x, delta)
+        if any_blocked:
             free = ~blocked
             delta = _solve(H, g, lam, diag_floor, free)
             x_new = np.asarray(proj(x + delta), dtype=np.float64)
@@ -285,8 +314,8 @@ def levenberg_marquardt(
             if _decrease(H, g, d0) < ftol * cost:
                 status = "ftol"
                 break
-        step = x_new - x
-        if float(step @ step) < (xtol * (xtol + float(np.sqrt(x @ x)))) ** 2:
+        step, small = _step_small(x_new, x, float(xtol))
+        if small:
             status = "xtol"
             break
         n_iter += 1
