@@ -159,10 +159,10 @@ def one_versus_scipy(args, kw):
     variant, P, a0, fs = args[:4]
     fs1 = replace(fs, visibility_passes=1)  # one fixed energy for both
     samples, vp, extra = kw["model_samples"], kw["viewpoint"], kw.get("extra_terms", ())
-    # ours: the median of three runs (one run is 3 ms, at the mercy of one interruption;
-    # scipy's one run averages ~600 residual calls)
+    # ours: the median of five runs (one run is 3 ms, at the mercy of one interruption;
+    # scipy's run averages ~600 residual calls; it runs twice, the median kept)
     runs = [timed(lambda: fit_frame(variant, P, a0, fs1, model_samples=samples, viewpoint=vp,
-                                    extra_terms=extra)) for _ in range(3)]
+                                    extra_terms=extra)) for _ in range(5)]
     r_ours = runs[0][0]
     tc_o = float(np.median([t for _, t, _ in runs]))
     first = runs[0][1]
@@ -184,6 +184,7 @@ def one_versus_scipy(args, kw):
         return least_squares(f_traced if traced else f, a0, method="lm")
 
     r_sp, tc_s, _ = timed(run_scipy)           # timed without the tracing's own cost
+    tc_s = float(np.median([tc_s, timed(run_scipy)[1]]))
     run_scipy(traced=True)                      # when it reached which energy
     return r_ours, tc_o, r_sp, tc_s, trace, first
 
@@ -210,11 +211,13 @@ def versus_scipy(calls, quick):
                     f"{tc_s / tc_o:.0f}x", f"{t1:.1f}", f"{t1 / tc_o:.1f}x",
                     f"{r_ours.energy:.4f}", f"{E_sp:.4f}", f"{dE:+.2f}"], w))
     t_o, t_s, t_1, dEs, t_f = (np.array(c) for c in zip(*rows, strict=True))
-    print(f"   median speed-up {np.median(t_s) / np.median(t_o):.0f}x (bar >= 100x; ours' first "
-          f"runs only: {np.median(t_s) / np.median(t_f):.0f}x); energy within "
+    print(f"   median speed-up {np.median(t_s) / np.median(t_o):.0f}x (bar >= 100x; median of "
+          f"the frames' ratios {np.median(t_s / t_o):.0f}x; ours' first runs only: "
+          f"{np.median(t_s) / np.median(t_f):.0f}x); energy within "
           f"{np.max(np.abs(dEs)):.2f} % of scipy's (bar 1 %); scipy stopped as soon as within "
           f"1 %: {np.median(t_1) / np.median(t_o):.1f}x")
-    print("   (ours ms: median of three runs, 1st ms: the first; calls: scipy's residual "
+    print("   (ours ms: median of five runs, 1st ms: the first; scipy ms: median of two; calls: "
+          "scipy's residual "
           "evaluations, its FD Jacobian's included; evals: ours, each with the analytic "
           "Jacobian)\n")
 
