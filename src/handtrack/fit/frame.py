@@ -4,9 +4,12 @@
 :mod:`handtrack.fit.energy`) over a model variant's free parameters with our
 Levenberg-Marquardt (:mod:`handtrack.fit.lm`), starting from a given pose
 (the previous frame's result when tracking). The variant maps free to full
-parameters linearly, ``full = A free + b``, so ``J_free = J_full A``; its
-``project`` (min/max limits) runs after every step, and the global rotation
-vector is re-wrapped into ``|r| <= pi``.
+parameters linearly, ``full = A free + b``, so ``J_free = J_full A`` and the
+solver's normal equations are ``A^T (J^T J) A``, ``A^T J^T r`` (each term
+sums its own, :meth:`handtrack.fit.energy.Objective.normal_equations`,
+without forming the Jacobian); the variant's ``project`` (min/max and
+dependent limits) runs after every step, and the global rotation vector is
+re-wrapped into ``|r| <= pi``.
 
 >>> samples = model_surface_samples(model, a0)          # once per sequence
 >>> res = fit_frame(variant, cloud, a0, FitSettings(), model_samples=samples)
@@ -39,8 +42,16 @@ joint error over a 30-frame tracking sequence, and over 18 fits from starts
   only 0.04 mm over 2500 for ~2x the time, but on stereo clouds of the
   synthetic hand (denser, with half-occluded gaps) 5000 instead of 2500 took
   the stereo / depth-camera error ratio from 1.30-1.54 to 1.01-1.39.
-* ``ftol=1e-3``: final energies within 0.6 % of scipy's converged LM (with
-  ``2e-3`` two frames of ten stopped 1.1 % above it).
+* ``ftol=1e-3`` with ``noise_stop``: final energies within 0.44 % of
+  scipy's converged LM (``benchmarks/bench_fit.py`` table 2), 4.6
+  evaluations per frame. The noise stop (E2's nearest points make the last
+  0.1 % noise: Gauss-Newton predicts gains it does not get) cut 11-evaluation
+  plateaus to 5 and, over eight synthetic stereo sequences
+  (``open_close``, ``count``, ``mixed``, ``wave``, ``pinch`` with 2 cameras,
+  three with 3), took the mean error from 3.99 to 3.83 mm (depth camera 2.83
+  either way). A looser ``ftol`` saves about one evaluation but cost
+  accuracy: ``2e-3`` 4.12 mm (two-camera ``count`` 4.8 -> 5.9 mm), ``3e-3``
+  4.11 mm and the depth camera 2.94.
 * ``rigid_iter=0``: tracking does not need it; from far starts 5 rigid steps
   first turned 15/18 into 18/18.
 """

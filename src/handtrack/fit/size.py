@@ -464,7 +464,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         Each cloud is reduced to at most this many points (a fixed random
         subset) for the fits.
     settings : FitSettings, optional
-        The fits' settings; default ``FitSettings(max_iter=15, ftol=1e-4)``.
+        The fits' settings; default ``FitSettings(max_iter=15, ftol=1e-4,
+        noise_stop=False)``.
     n_rounds : int
         Most alternations of a scale search and a pose update.
     n_grid : int
@@ -519,7 +520,9 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         if c.shape[0] > n_points:
             c = c[np.sort(rng.choice(c.shape[0], size=n_points, replace=False))]
         sub.append(np.ascontiguousarray(c))
-    s = settings if settings is not None else FitSettings(max_iter=15, ftol=1e-4)
+    # converged fits: the size search compares their energies (no early noise stop)
+    s = settings if settings is not None else FitSettings(max_iter=15, ftol=1e-4,
+                                                          noise_stop=False)
     s = replace(s, viewpoint=tuple(float(v) for v in np.asarray(viewpoint).reshape(3)))
     vp = np.asarray(s.viewpoint, dtype=float)
 
