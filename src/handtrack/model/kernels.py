@@ -176,6 +176,21 @@ def attached_jacobian(X, bones, bone_params, tw, P):
     return J
 
 
+@njit(cache=True, inline="always")
+def huber_row(d, c, s):
+    """One row's square-root Huber residual and Jacobian factor, scaled by ``s``.
+
+    ``(s sign(d) sqrt(rho(d)), s rho'(d) / (2 sqrt(rho(d))))`` with Huber's
+    ``rho`` of scale ``c`` (``rho = d^2`` when ``c <= 0``), as
+    :func:`handtrack.fit.energy.huber`.
+    """
+    ad = abs(d)
+    if c > 0.0 and ad > c:
+        q = math.sqrt(2.0 * c * ad - c * c)
+        return s * (q if d > 0.0 else -q), s * c / q
+    return s * d, s
+
+
 @njit(cache=True)
 def attached_normal(X, grad, d, bones, bone_params, tw, c, s, H, b, r_out):
     """Normal equations of residuals ``d`` of points fixed to bones, without their Jacobian.
@@ -191,15 +206,7 @@ def attached_normal(X, grad, d, bones, bone_params, tw, c, s, H, b, r_out):
     cols = np.empty(Q, dtype=np.int64)
     row = np.empty(Q)
     for m in range(M):
-        dm = d[m]
-        ad = abs(dm)
-        if c > 0.0 and ad > c:
-            q = math.sqrt(2.0 * c * ad - c * c)
-            rr = s * (q if dm > 0.0 else -q)
-            al = s * c / q
-        else:
-            rr = s * dm
-            al = s
+        rr, al = huber_row(d[m], c, s)
         r_out[m] = rr
         bb = bones[m]
         g0 = grad[m, 0] * al
@@ -873,26 +880,8 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
             g_out[i, 0] = g0
             g_out[i, 1] = g1
             g_out[i, 2] = g2
-        if mode == 2:
+        if mode >= 2:
             # translations, then the global rotation: -(w . (X x g) + v . g)
-            J[i, 0] = -g0
-            J[i, 1] = -g1
-            J[i, 2] = -g2
-            X0 = xs[t]
-            X1 = ys[t]
-            X2 = zs[t]
-            c0 = X1 * g2 - X2 * g1
-            c1 = X2 * g0 - X0 * g2
-            c2 = X0 * g1 - X1 * g0
-            for a in range(3, 6):
-                J[i, a] = -(tw[a, 0] * c0 + tw[a, 1] * c1 + tw[a, 2] * c2
-                            + tw[a, 3] * g0 + tw[a, 4] * g1 + tw[a, 5] * g2)
-            for z in range(zero_cols.shape[1]):
-                a = zero_cols[g, z]
-                if a < 0:
-                    break
-                J[i, a] = 0.0
-        elif mode == 3:  # the same six columns, into the block's rows
             JB[0, t] = -g0
             JB[1, t] = -g1
             JB[2, t] = -g2
@@ -905,6 +894,14 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
             for a in range(3, 6):
                 JB[a, t] = -(tw[a, 0] * c0 + tw[a, 1] * c1 + tw[a, 2] * c2
                              + tw[a, 3] * g0 + tw[a, 4] * g1 + tw[a, 5] * g2)
+            if mode == 2:  # into J's row, the columns moving no selected ellipsoid zeroed
+                for a in range(6):
+                    J[i, a] = JB[a, t]
+                for z in range(zero_cols.shape[1]):
+                    a = zero_cols[g, z]
+                    if a < 0:
+                        break
+                    J[i, a] = 0.0
     if mode < 2:
         return
     nc = 6
@@ -963,15 +960,7 @@ def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
     c, s, H, b, r_out = normal
     for t in range(m):
         i = order[j0 + t]
-        d = d_out[i]
-        ad = abs(d)
-        if c > 0.0 and ad > c:
-            q = math.sqrt(2.0 * c * ad - c * c)
-            RR[t] = s * (q if d > 0.0 else -q)
-            AL[t] = s * c / q
-        else:
-            RR[t] = s * d
-            AL[t] = s
+        RR[t], AL[t] = huber_row(d_out[i], c, s)
         r_out[i] = RR[t]
     for p in range(nc):
         for t in range(m):
