@@ -28,9 +28,10 @@ Normal equations
 ----------------
 The solver needs only ``J^T J`` and ``J^T r``. :meth:`Objective.normal_equations`
 sums them term by term: a term with a ``normal_equations(model, state,
-scale)`` method gives its own (E1 does, from the metaball kernel, without
-forming its (N, P) Jacobian: each point adds only the columns of the bones
-that move it); for any other term they come from its ``residuals``.
+scale)`` method gives its own (E1 and E2 do, from compiled kernels, without
+forming their Jacobians: each point adds only the columns of the bones that
+move it); for any other term (the temporal prior) they come from its
+``residuals``.
 
 Robust loss
 -----------

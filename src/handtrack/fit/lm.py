@@ -1,7 +1,9 @@
 """Levenberg-Marquardt on the normal equations, with projection (report 4).
 
 Minimises ``cost(x) = 0.5 * |r(x)|^2`` for a residual function
-``fun(x) -> (r, J)`` (``r`` shape (m,), ``J`` shape (m, n)). Each iteration
+``fun(x) -> (r, J)`` (``r`` shape (m,), ``J`` shape (m, n)), or, with
+``normal=True``, ``fun(x) -> (r, J^T J, J^T r)`` for residuals that can sum
+those without forming ``J`` (the hand model's kernels do). Each iteration
 solves Marquardt's damped normal equations::
 
     (J^T J + lambda * D) delta = -J^T r,      D = diag(J^T J)
@@ -11,6 +13,11 @@ solves Marquardt's damped normal equations::
 The damping follows Nielsen's rule: on acceptance ``lambda *= max(1/3,
 1 - (2 rho - 1)^3)`` with ``rho`` the ratio of actual to predicted decrease,
 on rejection ``lambda *= nu, nu *= 2``.
+
+Stopping: a relative decrease below ``ftol`` predicted by the Newton
+decrement, a small step, a small gradient, the iteration cap; optionally
+(``noise_stop``) the cost's noise floor, where the quadratic model keeps
+predicting gains that the residuals, not smooth at that scale, do not give.
 
 Bounds enter only through ``project`` (e.g. clipping to min/max limits).
 When the projection stops a coordinate from moving at all (it sits on a

@@ -309,6 +309,14 @@ class DependentLimits:
                           np.radians(full_deg), np.radians(zero_deg)))
         return cls(len(names), rules)
 
+    @property
+    def rule_arrays(self) -> tuple:
+        """The rules as arrays: targets, drivers (int), ranges lo, hi, ``zero_at``, spans.
+
+        For compiled callers (:func:`project_free`); ``span = zero_at - full_at``.
+        """
+        return self._t, self._d, self._lo, self._hi, self._zero, self._span
+
     def scale(self, full) -> np.ndarray:
         """The range scale ``s`` of every rule at ``full``, shape (R,)."""
         full = np.asarray(full, dtype=float)

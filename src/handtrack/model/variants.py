@@ -154,7 +154,7 @@ class ModelVariant:
             if dep is None:
                 rules = (np.zeros(0, np.int64), np.zeros(0, np.int64)) + (np.zeros(0),) * 4
             else:
-                rules = (dep._t, dep._d, dep._lo, dep._hi, dep._zero, dep._span)
+                rules = dep.rule_arrays
             self._project_args = (np.ascontiguousarray(self.lower_free, dtype=np.float64),
                                   np.ascontiguousarray(self.upper_free, dtype=np.float64),
                                   col, coef, np.ascontiguousarray(self.coupling.b),
