@@ -68,6 +68,8 @@ def test_bad_clouds_and_queries():
         NearestGrid(np.array([[0.0, 0.0, np.nan], [1.0, 1.0, 1.0]]))
     with pytest.raises(ValueError, match="cell_mm"):
         NearestGrid(np.zeros((3, 3)), cell_mm=0.0)
+    with pytest.raises(ValueError, match="cells"):
+        NearestGrid(np.array([[0.0, 0.0, 0.0], [1000.0, 1000.0, 1000.0]]), cell_mm=0.1)
     d, i = NearestGrid(np.eye(3)).query(np.array([[np.nan, 0, 0], [1.0, 0.0, 0.0]]))
     assert np.isinf(d[0]) and i[0] == -1 and d[1] == 0.0 and i[1] == 0
 

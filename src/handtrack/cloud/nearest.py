@@ -4,7 +4,7 @@ The fit's ``E2`` term asks, at every energy evaluation, for the cloud point
 nearest each of a few hundred model points, on a new cloud every frame. A
 k-d tree (:class:`scipy.spatial.cKDTree`) takes about 1 ms to build on 10 000
 points, more than the whole search; binning the points into cubic cells
-(a counting sort, about 0.1 ms) and searching outward ring by ring from the
+(a counting sort, under 0.1 ms) and searching outward ring by ring from the
 query's cell answers the same question exactly.
 
 Search: the cells at Chebyshev distance ``k`` from the query's cell (clamped
@@ -27,6 +27,9 @@ import numpy as np
 from numba import njit
 
 __all__ = ["NearestGrid", "nearest_kernel"]
+
+#: Most cells a grid may have (a fixed ``cell_mm`` tiny for the cloud's extent).
+_MAX_CELLS = 1 << 26
 
 
 @njit(cache=True, fastmath=False)
@@ -268,10 +271,14 @@ class NearestGrid:
             h = float(cell_mm)
             if not h > 0:
                 raise ValueError(f"cell_mm must be > 0, got {cell_mm}")
+        dims = np.floor(ext / h) + 1
+        if float(np.prod(dims)) > _MAX_CELLS:
+            raise ValueError(f"cell_mm={h:g} mm makes {np.prod(dims):.3g} cells over the "
+                             f"cloud's box (at most {_MAX_CELLS})")
         self.points = P
         self.cell_mm = float(h)
         self.origin = lo
-        self.dims = (np.floor(ext / h) + 1).astype(np.int64)
+        self.dims = dims.astype(np.int64)
         self._start, self._sorted, self._order, self._occupied = _build(
             P, lo, self.cell_mm, self.dims)
 
