@@ -48,7 +48,12 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "fit"))
 
-from fit_cloud_sampler import far_start, sample_visible_cloud  # noqa: E402
+from fit_cloud_sampler import (  # noqa: E402
+    FIT_POSES,
+    far_start,
+    sample_visible_cloud,
+    valid_pose,
+)
 from scipy.optimize import least_squares  # noqa: E402
 
 import handtrack.fit.tracker as tracker_module  # noqa: E402
@@ -310,20 +315,11 @@ def main():
 def accuracy_tables(v26, poses, clouds, samples, quick=False):
     """Joint errors behind the defaults: visibility, K, E2's field, robust loss."""
     m = v26.model
-    flex = {
-        "open": ((-90, -10, 400), (0.1, -0.2, 0.15),
-                 [25, 10, 25, 25] + [25, 3, 25, 25, 25, 0, 25, 25, 25, -3, 25, 25, 25, -6, 25, 25]),
-        "mixed": ((-80, 0, 420), (0.5, 0.4, 0.2),
-                  [10, 30, 20, 10] + [50, 5, 60, 30, 10, 0, 20, 10, 40, -5, 70, 40, 5, -10, 10, 5]),
-        "fist": ((-70, 10, 380), (-0.3, 0.2, -0.4), [40, 20, 40, 40] + [70, 0, 80, 50] * 4),
-    }
     scenes = []
     rng = np.random.default_rng(7)
     n_starts = 2 if quick else 6
-    for k, (t, rv, f) in enumerate(flex.values()):
-        a = m.zero_pose(translation=t, rotvec=rv)
-        a[6:] = np.radians(f)
-        a = v26.to_full(v26.project(v26.from_full(a)))
+    for k, (t, rv, f) in enumerate(FIT_POSES.values()):
+        a = valid_pose(v26, t, rv, f)
         c = sample_visible_cloud(m, a, n=10000, noise_mm=1.0, seed=20 + k)
         scenes.append((a, c, model_surface_samples(m, a),
                        [far_start(m, a, rng) for _ in range(n_starts)]))

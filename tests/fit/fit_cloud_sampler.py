@@ -100,3 +100,21 @@ def far_start(model, a, rng):
     b[3:6] = (Rotation.from_rotvec(np.radians(15) * ax) * Rotation.from_rotvec(a[3:6])).as_rotvec()
     b[6:] += np.radians(20.0) * rng.choice([-1.0, 1.0], size=b.size - 6)
     return np.clip(b, model.lower, model.upper)
+
+
+#: Three poses of the one-frame fit tests and the fit benchmark's accuracy table:
+#: translation (mm), rotation vector, and the 20 finger angles (degrees).
+FIT_POSES = {
+    "open": ((-90, -10, 400), (0.1, -0.2, 0.15),
+             [25, 10, 25, 25] + [25, 3, 25, 25, 25, 0, 25, 25, 25, -3, 25, 25, 25, -6, 25, 25]),
+    "mixed": ((-80, 0, 420), (0.5, 0.4, 0.2),
+              [10, 30, 20, 10] + [50, 5, 60, 30, 10, 0, 20, 10, 40, -5, 70, 40, 5, -10, 10, 5]),
+    "fist": ((-70, 10, 380), (-0.3, 0.2, -0.4), [40, 20, 40, 40] + [70, 0, 80, 50] * 4),
+}
+
+
+def valid_pose(variant, t, rv, flex_deg):
+    """A full pose from translation, rotation vector and finger angles (deg), within limits."""
+    a = variant.model.zero_pose(translation=t, rotvec=rv)
+    a[6:] = np.radians(flex_deg)
+    return variant.to_full(variant.project(variant.from_full(a)))

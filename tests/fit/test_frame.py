@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from fit_cloud_sampler import far_start, sample_visible_cloud
+from fit_cloud_sampler import FIT_POSES, far_start, sample_visible_cloud, valid_pose
 from scipy.spatial.transform import Rotation
 
 from handtrack.fit.frame import (
@@ -22,27 +22,12 @@ def variant():
     return make_variant("26", default_hand())
 
 
-def pose(variant, t, rv, flex_deg):
-    a = variant.model.zero_pose(translation=t, rotvec=rv)
-    a[6:] = np.radians(flex_deg)
-    return variant.to_full(variant.project(variant.from_full(a)))
-
-
-POSES = {
-    "open": ((-90, -10, 400), (0.1, -0.2, 0.15),
-             [25, 10, 25, 25] + [25, 3, 25, 25, 25, 0, 25, 25, 25, -3, 25, 25, 25, -6, 25, 25]),
-    "mixed": ((-80, 0, 420), (0.5, 0.4, 0.2),
-              [10, 30, 20, 10] + [50, 5, 60, 30, 10, 0, 20, 10, 40, -5, 70, 40, 5, -10, 10, 5]),
-    "fist": ((-70, 10, 380), (-0.3, 0.2, -0.4), [40, 20, 40, 40] + [70, 0, 80, 50] * 4),
-}
-
-
 @pytest.fixture(scope="module")
 def scenes(variant):
     m = variant.model
     out = {}
-    for i, (name, (t, rv, flex)) in enumerate(POSES.items()):
-        a = pose(variant, t, rv, flex)
+    for i, (name, (t, rv, flex)) in enumerate(FIT_POSES.items()):
+        a = valid_pose(variant, t, rv, flex)
         cloud = sample_visible_cloud(m, a, n=10000, noise_mm=1.0, seed=10 + i)
         out[name] = (a, cloud, model_surface_samples(m, a))
     return out
@@ -52,10 +37,10 @@ def joint_error(variant, a, b):
     return np.linalg.norm(variant.model.joints(a) - variant.model.joints(b), axis=1)
 
 
-@pytest.mark.parametrize("name", list(POSES))
+@pytest.mark.parametrize("name", list(FIT_POSES))
 def test_recovers_the_joints_from_a_far_start(variant, scenes, name):
     a, cloud, samples = scenes[name]
-    rng = np.random.default_rng(100 + list(POSES).index(name))
+    rng = np.random.default_rng(100 + list(FIT_POSES).index(name))
     start = far_start(variant.model, a, rng)
     assert joint_error(variant, start, a).mean() > 15.0  # really far
     res = fit_frame(variant, cloud, start, FitSettings(max_iter=60, ftol=1e-5, rigid_iter=5),
@@ -122,7 +107,7 @@ def test_rotation_vector_is_rewrapped():
 
 def test_fit_near_the_half_turn_keeps_the_rotation_vector_short(variant):
     m = variant.model
-    a = pose(variant, (0, 0, 400), (0.0, 0.0, np.pi - 0.02), [10] * 20)
+    a = valid_pose(variant, (0, 0, 400), (0.0, 0.0, np.pi - 0.02), [10] * 20)
     cloud = sample_visible_cloud(m, a, n=3000, noise_mm=0.5, seed=4)
     start = a.copy()
     start[3:6] = wrap_rotvec(np.array([0.0, 0.0, np.pi - 0.15]))
