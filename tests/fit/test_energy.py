@@ -136,6 +136,9 @@ def test_distance_map_close_to_the_exact_nearest_distance():
     # and the nearest-point field is exact
     dk, gk = NearestCloudPoint(cloud)(Q)
     np.testing.assert_allclose(dk, exact, atol=1e-9)
+    # the distance-only paths give the same distances
+    np.testing.assert_array_equal(NearestCloudPoint(cloud).distance(Q), dk)
+    np.testing.assert_array_equal(dm.distance(Q), d)
     np.testing.assert_allclose(np.linalg.norm(gk, axis=1), 1.0, atol=1e-9)
 
 

@@ -330,9 +330,9 @@ class NearestGrid:
         is a cloud point).
         """
         Xq = np.ascontiguousarray(np.asarray(X, dtype=np.float64).reshape(-1, 3))
-        d, idx = self.query(Xq)
-        g = np.empty((Xq.shape[0], 3))
-        _directions(Xq, self.points, idx, d, g)
+        m = Xq.shape[0]
+        d, idx, g = np.empty(m), np.empty(m, np.int64), np.empty((m, 3))
+        nearest_kernel(Xq, self.arrays, d, idx, g)
         return d, g
 
 

@@ -179,6 +179,10 @@ class DistanceMap:
         _trilinear(X, self.dist, self.origin, self.voxel_mm, d, g)
         return d, g
 
+    def distance(self, X) -> np.ndarray:
+        """Distance (M,) in mm alone."""
+        return self(X)[0]
+
 
 class NearestCloudPoint:
     """Exact distance to the nearest point of a cloud.
@@ -197,6 +201,10 @@ class NearestCloudPoint:
     def __call__(self, X):
         """Distance (M,) in mm and its gradient (M, 3): the unit vector from the nearest point."""
         return self.grid.distance_and_direction(X)
+
+    def distance(self, X) -> np.ndarray:
+        """Distance (M,) in mm alone (no directions: the residual-only evaluations)."""
+        return self.grid.query(X)[0]
 
 
 def make_field(points, mode: str = "edt", voxel_mm: float = 2.5, margin_mm: float = 20.0):

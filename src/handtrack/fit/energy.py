@@ -158,7 +158,8 @@ class ModelToCloud:
         Model points fixed to bones (see
         :func:`handtrack.fit.frame.model_surface_samples`).
     field : callable
-        ``field(X) -> (d (M,), grad (M, 3))``: distance to the cloud, e.g. a
+        ``field(X) -> (d (M,), grad (M, 3))``: distance to the cloud (and,
+        optionally, ``field.distance(X)`` for the distances alone), e.g. a
         :class:`~handtrack.fit.distance_map.DistanceMap` or
         :class:`~handtrack.fit.distance_map.NearestCloudPoint`.
     mask : ndarray of bool, shape (M,), optional
@@ -201,8 +202,9 @@ class ModelToCloud:
             J = np.einsum("mi,mip->mp", grad, JX)
         else:
             X = model.attached_points(self._local, self._bones, state)
-            grid = getattr(self.field, "grid", None)  # the distances alone, when they can be
-            r = grid.query(X)[0] if grid is not None else self.field(X)[0]
+            # the distances alone where the field has a cheaper way to them
+            dist = getattr(self.field, "distance", None)
+            r = dist(X) if dist is not None else self.field(X)[0]
             J = None
         if self.robust_mm is not None:
             r, J = huber(r, J, self.robust_mm)
