@@ -656,8 +656,10 @@ def view(out, seq, gif, png, every, camera, surface, spacing, max_points, no_htm
               help="Serve a live page on 127.0.0.1: the image with the model, the 3D skeleton.")
 @click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
               help="Port of the --preview page (0: any free port).")
+@click.option("--full-frame", is_flag=True, help="Cameras: reconstruct every frame over the "
+              "whole images and depth range (slower), not only where the tracked hand can be.")
 def live(cameras, calibration, depth, simulate, frames, seconds, size, out, hand, model, stereo,
-         max_points, smoothing, every_frame, max_frames, preview, port):
+         max_points, smoothing, every_frame, max_frames, preview, port, full_frame):
     """Track live from cameras, a depth sensor, recordings or a simulation.
 
     Always works on the newest frame (older ones are dropped and counted),
@@ -736,7 +738,7 @@ def live(cameras, calibration, depth, simulate, frames, seconds, size, out, hand
     try:
         summary = run_live(src, out, hand, settings, realtime=not every_frame, preview=server,
                            preview_camera=preview_camera, info=info, max_frames=max_frames,
-                           stereo_method=stereo)
+                           stereo_method=stereo, full_frame=full_frame)
     except KeyboardInterrupt:  # a second Ctrl-C: the frame being tracked is abandoned
         click.echo(f"\ninterrupted: the frames tracked before are written -> {out}", err=True)
         sys.exit(130)

@@ -129,3 +129,24 @@ def test_status_line_in_place_on_a_terminal_and_now_and_then_in_a_log():
     st.show("frame 11")
     st.end()
     assert term.getvalue() == "\rframe 10 long\rframe 11     \n"   # rewritten over itself
+
+
+@pytest.mark.parametrize("full_frame", [False, True])
+def test_live_command_full_frame_keeps_the_whole_view(tmp_path, full_frame):
+    from click.testing import CliRunner
+
+    from handtrack.cli import main
+
+    out = tmp_path / "out"
+    args = ["live", "--simulate", "stereo", "--frames", "3", "--size", "320x240",
+            "--every-frame", "--out", str(out)] + (["--full-frame"] if full_frame else [])
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["processed"] == 3 and s["full_frame"] is full_frame
+    # the first frame finds the hand in the whole view; then the region (a frame whose fit
+    # asks for a re-initialisation is done in the whole view again), unless asked
+    if full_frame:
+        assert s["frames_in_region"] == 0
+    else:
+        assert 1 <= s["frames_in_region"] <= 2

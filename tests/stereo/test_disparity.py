@@ -131,6 +131,16 @@ def test_sgbm_matches_the_left_band_too():
     assert np.all(np.isnan(d[:, :12]))  # x < disparity: no match can exist
 
 
+@pytest.mark.parametrize("pad, empty", [(False, 48), (16, 32), (True, 12)])
+def test_sgbm_pads_as_many_columns_as_asked(pad, empty):
+    """A window of roi.py pads only a run-up: OpenCV then leaves num_disp - pad columns."""
+    left, right = textured_pair(60, 200, 12.0, seed=8)
+    d = disparity_sgbm(left, right, 0, 48, pad=pad)
+    assert np.all(np.isnan(d[:, :empty]))
+    assert np.isfinite(d[5:55, empty + 2:empty + 20]).mean() > 0.8
+    assert np.nanmedian(np.abs(d[5:55, 60:] - 12.0)) < 0.35
+
+
 def test_negative_disparities():
     left, right = textured_pair(60, 160, -9.4, seed=3)
     d = disparity_ncc(left, right, -20, 16, window=9)

@@ -85,3 +85,51 @@ def test_the_window_s_cloud_is_the_whole_image_s_on_the_region(frame, method):
     assert np.mean(d < 0.05) > 0.85
     # nothing far from the sphere that the whole image does not have as well
     assert len(crop) < len(full)
+
+
+def test_a_window_of_every_second_row_is_those_rows_of_the_whole_image(frame):
+    left, right, pair, raws, ball = frame
+    w = pair_window(pair, ball.centre[None], [ball.radius + 5.0], "sgbm", row_step=2)
+    assert w.row_step == 2
+    rgb, gl, gr = rectify_raw(pair, raws[0], raws[1])
+    rgb_c, gl_c, gr_c = rectify_raw(pair, raws[0], raws[1], roi=w)
+    x0, y0, x1, y1 = w.rect
+    np.testing.assert_array_equal(rgb_c, rgb[y0:y1:2, x0:x1])
+    np.testing.assert_array_equal(gl_c, gl[y0:y1:2, x0:x1])
+    assert w.pixels == gl_c.size
+
+
+def test_every_second_row_gives_half_the_points_on_the_surface_as_well_placed(frame):
+    left, right, pair, raws, ball = frame
+    w1 = pair_window(pair, ball.centre[None], [ball.radius + 5.0], "sgbm")
+    w2 = pair_window(pair, ball.centre[None], [ball.radius + 5.0], "sgbm", row_step=2)
+    err = lambda P: np.abs(np.linalg.norm(P - ball.centre, axis=1) - ball.radius)  # noqa: E731
+    p1, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w1)
+    p2, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w2)
+    on1, on2 = p1[err(p1) < 3.0], p2[err(p2) < 3.0]
+    # measured: 1031 of 2367 (speckles of a given pixel count are rarer on half the rows)
+    assert 0.40 * len(on1) < len(on2) < 0.55 * len(on1)
+    # matched on half the rows, the sphere's points are about as close to it (0.98 mm
+    # median against 0.88)
+    assert np.median(err(on2)) < 1.2 * np.median(err(on1))
+    # the points' rows: every second rectified row of the window, from its first
+    xl = rectify_points(pair, project(left, on2), "left")
+    assert np.all(np.abs((xl[:, 1] - w2.rect[1]) / 2 - np.round((xl[:, 1] - w2.rect[1]) / 2))
+                  < 0.26)
+
+
+def test_points_behind_the_region_are_matched_but_not_kept(frame):
+    left, right, pair, raws, ball = frame
+    keep = pair_window(pair, ball.centre[None], [ball.radius + 5.0], "sgbm")
+    cut = pair_window(pair, ball.centre[None], [ball.radius + 5.0], "sgbm", keep_behind=False)
+    assert keep.min_disp_kept == 0 and cut.min_disp_kept > keep.shift
+    a, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=keep)
+    b, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=cut)
+    far = ball.centre[2] + ball.radius + 5.0
+    depth = lambda P: ((P - pair.cam_left.center) @ pair.cam_left.R[2])  # noqa: E731
+    assert np.sum(depth(a) > far + 20) > 1000          # the wall at 650 mm, in the window
+    assert np.sum(depth(b) > far + 20) == 0
+    # in front of the region's far end: the same points
+    na = np.sort(depth(a[depth(a) < far - 5]))
+    nb = np.sort(depth(b[depth(b) < far - 5]))
+    np.testing.assert_array_equal(na, nb)

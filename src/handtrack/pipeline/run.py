@@ -200,7 +200,7 @@ class Tracking:
                  viewpoint=None, keep_input: bool = True, reconstructor=None,
                  unit: str = "mm", full_frame: bool = False, overlap: bool = True,
                  roi_margin_mm: float = 25.0, disparity_options: dict | None = None,
-                 **settings_kw):
+                 roi_row_step: int = 2, **settings_kw):
         self.source = open_source(source, kind, unit)
         self.settings = make_settings(settings, **settings_kw)
         self.hand, self.hand_name = _hand(hand, self.source)
@@ -221,7 +221,8 @@ class Tracking:
         self.stereo_method = stereo_method
         self.reconstructor = reconstructor if reconstructor is not None else \
             stereo_reconstructor(self.source, stereo_method, depth_range_mm,
-                                 disparity_options=disparity_options)
+                                 disparity_options=disparity_options,
+                                 region_row_step=roi_row_step, keep_behind=False)
         self.full_frame = bool(full_frame)
         self.overlap = bool(overlap)
         self.roi_margin_mm = float(roi_margin_mm)
@@ -345,7 +346,7 @@ class Tracking:
         it (predicted before that fit, ``steps=2``; ``steps=1`` after the hand
         was found afresh): the same regions, so the same joints, without the
         overlap."""
-        from handtrack.stereo.prefetch import FrameJob
+        from handtrack.stereo.prefetch import FrameJob, reconstruct_in
 
         rec, tracker, margin = self.reconstructor, self.tracker, self.roi_margin_mm
         it = iter(self.source)
@@ -360,7 +361,8 @@ class Tracking:
             job.timings["read"] = (time.perf_counter() - t0) * 1e3
             if fr.points is None:
                 job.raws = rec.raws(fr.images or {})
-                job.points, job.colours = rec.reconstruct(job.raws, job.region, job.timings)
+                job.points, job.colours = reconstruct_in(rec, job.raws, job.region,
+                                                         job.timings)
             else:
                 job.points, job.colours = fr.points, fr.colours
             region = tracker.predicted_region(steps=2, margin_mm=margin)
@@ -445,6 +447,15 @@ def track(source, hand=None, settings: TrackerSettings | None = None, **kwargs) 
         Margin around the predicted hand's surface (mm), on top of its motion.
     disparity_options : dict, optional
         Extra keyword arguments of the disparity backend (SGBM ``mode``...).
+    roi_row_step : int
+        Images, out of ``full_frame``: keep the points of every
+        ``roi_row_step``-th rectified row (keyword). The region is matched on
+        those rows only (half the matching for 2), the whole views the loop
+        needs keep their points of the same rows (one density for the
+        tracker). Measured from the same states on the 8-sequence stereo
+        harness: 1 row in 1 4.60 mm and 201 ms of CPU a frame (stereo and fit),
+        1 in 2 4.73 mm and 137 ms, 1 in 3 5.24 mm and 111 ms. The points
+        behind the region's farthest depth are not kept either.
     **settings_kw
         Fields of TrackerSettings or FitSettings to change (``d_max=80``, ``K=0.5``).
 
@@ -461,7 +472,7 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
                    progress: bool | None = None, sinks=(), resume: bool = False,
                    unit: str = "mm", on_frame=None, full_frame: bool = False,
                    overlap: bool = True, roi_margin_mm: float = 25.0,
-                   disparity_options: dict | None = None) -> dict:
+                   disparity_options: dict | None = None, roi_row_step: int = 2) -> dict:
     """Track every frame of a sequence and write the results into ``out``.
 
     Writes ``joints.csv``, ``poses.csv``, ``summary.json`` and ``hand.yaml``
@@ -502,7 +513,7 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
         (``result`` a :class:`FrameResult`); what it returns, when a string, is
         shown in the progress line. ``handtrack track --gestures`` labels the
         postures with it (an online recogniser's update).
-    full_frame, overlap, roi_margin_mm, disparity_options
+    full_frame, overlap, roi_margin_mm, disparity_options, roi_row_step
         Images: as in :func:`track` (the tracking-driven stereo of issue 10).
         A resumed run reconstructs its first frame over the whole view.
 
@@ -526,7 +537,7 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
     run = track(src, hand=hand_path, settings=settings,
                 stereo_method=stereo_method, skin=skin, keep_input=bool(sinks),
                 full_frame=full_frame, overlap=overlap, roi_margin_mm=roi_margin_mm,
-                disparity_options=disparity_options)
+                disparity_options=disparity_options, roi_row_step=roi_row_step)
     info = run.info()
     if resume:
         res = prepare_resume(out, info)

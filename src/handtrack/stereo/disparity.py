@@ -372,7 +372,8 @@ def disparity_ncc(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int =
 def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int = 0,
                    num_disp: int = 64, window: int = 5, uniqueness_pct: int = 10,
                    lr_tol: int = 1, speckle_size: int = 100, speckle_diff: float = 1.0,
-                   min_std: float = 0.0, mode: str = "sgbm") -> np.ndarray:
+                   min_std: float = 0.0, mode: str = "sgbm", pad: bool | int = True
+                   ) -> np.ndarray:
     """Disparity by OpenCV's semi-global block matching (second backend).
 
     Parameters
@@ -396,6 +397,13 @@ def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int 
         untextured areas from their surroundings); 0 (the default) keeps them.
     mode : {'sgbm', '3way', 'hh'}
         OpenCV's 5-direction, 3-way (faster) or 8-direction mode.
+    pad : bool or int
+        Pad the images on the left so that OpenCV matches their first
+        ``min_disp + num_disp`` columns too (it leaves them without a
+        disparity). An int pads that many columns (a window of
+        :mod:`handtrack.stereo.roi`, whose first columns serve the search
+        only: a few columns before them start the matcher's paths), False
+        none.
 
     Returns
     -------
@@ -420,7 +428,9 @@ def disparity_sgbm(left_grey: np.ndarray, right_grey: np.ndarray, min_disp: int 
     # without a disparity; pad both images so that those columns are matched
     # too (a verging rig puts most of the scene near the left edge of the
     # rectified left image at large disparities).
-    pad = max(int(min_disp) + nd, 0)
+    if pad is True:
+        pad = max(int(min_disp) + nd, 0)
+    pad = max(int(pad), 0)
     if pad:
         L = cv2.copyMakeBorder(L, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
         R = cv2.copyMakeBorder(R, 0, 0, pad, 0, cv2.BORDER_REPLICATE)

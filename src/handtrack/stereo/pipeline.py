@@ -20,7 +20,7 @@ from handtrack.errors import InputError
 from handtrack.imaging.bayer import demosaic, remap_bayer
 from handtrack.stereo.disparity import compute_disparity
 from handtrack.stereo.rectify import RectifiedPair, cached_rectify_pair
-from handtrack.stereo.roi import PairWindow, crop_maps, crop_raw
+from handtrack.stereo.roi import SGBM_RUNUP, PairWindow, crop_maps, crop_raw
 from handtrack.stereo.triangulate import disparity_to_cloud
 
 __all__ = [
@@ -154,15 +154,16 @@ def rectify_raw(pair: RectifiedPair, raw_left: np.ndarray, raw_right: np.ndarray
             if box is not None:
                 x0, y0, x1, y1 = rect
                 a = max(x0, 0)
-                mx = np.pad(mx[y0:y1, a:x1] - box[0], ((0, 0), (a - x0, 0)), mode="edge")
-                my = np.pad(my[y0:y1, a:x1] - box[1], ((0, 0), (a - x0, 0)), mode="edge")
+                st = roi.row_step
+                mx = np.pad(mx[y0:y1:st, a:x1] - box[0], ((0, 0), (a - x0, 0)), mode="edge")
+                my = np.pad(my[y0:y1:st, a:x1] - box[1], ((0, 0), (a - x0, 0)), mode="edge")
             rgb = remap_bayer(raw, _mosaic_pattern(raw, cam.bayer, name), mx, my,
                               method=demosaic_method)
             t1 = time.perf_counter()
         else:
             colour = to_colour(raw, cam.bayer, name, demosaic_method)
             t1 = time.perf_counter()
-            maps = fixed if box is None else crop_maps(fixed, rect, box)
+            maps = fixed if box is None else crop_maps(fixed, rect, box, roi.row_step)
             rgb = cv2.remap(colour, maps[0], maps[1], cv2.INTER_LINEAR)
         out.append(rgb)
         t_col += t1 - t0
@@ -202,6 +203,7 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
                   pair: RectifiedPair | None = None, disparity_options: dict | None = None,
                   demosaic_method: str = DEFAULT_DEMOSAIC, one_step: bool = False,
                   roi: PairWindow | None = None, timings: dict | None = None,
+                  row_step: int = 1,
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Coloured world cloud of one stereo frame.
 
@@ -239,6 +241,11 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
         Adds the milliseconds of each stage to its entries ``'colour'``,
         ``'rectify'``, ``'disparity'`` and ``'cloud'`` (triangulation and
         the mask and colour tests).
+    row_step : int
+        Without ``roi``: keep the points of every ``row_step``-th rectified
+        row only (the density a window with that ``row_step`` gives; the
+        whole images are still matched). With ``roi``, its own row step
+        is used.
 
     Returns
     -------
@@ -261,14 +268,22 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
             lo, num = disparity_range(pair, depth_range_mm, 16 if method == "sgbm" else 1)
             min_disp = lo if min_disp is None else min_disp
             num_disp = num if num_disp is None else num_disp
+    if roi is not None and method == "sgbm":
+        # the window's first columns serve the search only: a few replicated columns
+        # before them start SGBM's paths (roi.SGBM_RUNUP)
+        opts.setdefault("pad", min(roi.num_disp, SGBM_RUNUP))
     disp = compute_disparity(left_grey, right_grey, int(min_disp), int(num_disp), method=method,
                              **opts)
     t1 = time.perf_counter()
     keep = np.isfinite(disp)
+    if roi is None and row_step > 1:
+        keep[np.arange(keep.shape[0]) % int(row_step) != 0] = False
     if roi is not None:
         # only the region's columns, and no match at the band's near end (roi.PairWindow)
         keep[:, :max(roi.keep_x0 - roi.rect[0], 0)] = False
         keep &= ~(disp >= roi.num_disp - 1)
+        if roi.min_disp_kept > 0:
+            keep &= disp >= roi.min_disp_kept - roi.shift
     if mask is not None:
         m = np.asarray(mask)
         w, h = cam_left.image_size
@@ -279,7 +294,7 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
             maps = pair.fixed_left
         else:
             m = crop_raw(m, roi.raw_left)
-            maps = crop_maps(pair.fixed_left, roi.rect, roi.raw_left)
+            maps = crop_maps(pair.fixed_left, roi.rect, roi.raw_left, roi.row_step)
         m = cv2.remap(m.astype(np.uint8), maps[0], maps[1], cv2.INTER_NEAREST) > 0
         keep &= m
     if colour_filter is not None:  # every pixel at once: cheaper than gathering the kept ones
@@ -288,7 +303,7 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
         keep &= ok.reshape(h_r, w_r)
     origin = None if roi is None else roi.rect[:2]
     out = disparity_to_cloud(disp, pair, left_rgb, mask=keep, origin=origin,
-                             disparity_offset=shift)
+                             disparity_offset=shift, row_step=1 if roi is None else roi.row_step)
     if timings is not None:
         t2 = time.perf_counter()
         timings["disparity"] = timings.get("disparity", 0.0) + (t1 - t0) * 1e3

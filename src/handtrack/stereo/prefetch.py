@@ -66,10 +66,21 @@ class FrameJob:
         its stage times are added to :attr:`timings`."""
         if self.region is None and self.points is not None:
             return self.points, self.colours
-        P, C = rec.reconstruct(self.raws, None, self.timings)
+        P, C = reconstruct_in(rec, self.raws, None, self.timings)
         if P is None:
             return np.zeros((0, 3)), np.zeros((0, 3), np.uint8)
         return P, C
+
+
+def reconstruct_in(rec, raws, region, timings):
+    """``rec.reconstruct(raws, region, timings)`` as the tracking-driven loop asks it:
+    whole views (``region`` None) at the region's row step
+    (``rec.region_row_step``, when it has one), so that the tracker sees clouds
+    of one density."""
+    step = getattr(rec, "region_row_step", None)
+    if step is None:
+        return rec.reconstruct(raws, region, timings)
+    return rec.reconstruct(raws, region, timings, step)
 
 
 class Prefetcher:
@@ -104,7 +115,7 @@ class Prefetcher:
         job.timings["read"] = (time.perf_counter() - t0) * 1e3
         images = getattr(job.input, "images", job.input)
         job.raws = self.rec.raws(images or {})
-        job.points, job.colours = self.rec.reconstruct(job.raws, region, job.timings)
+        job.points, job.colours = reconstruct_in(self.rec, job.raws, region, job.timings)
         return job
 
     def submit(self, frame: int, region=None) -> None:
@@ -129,7 +140,7 @@ class Prefetcher:
         job = self.result(frame)
         new = FrameJob(frame, region, raws=job.raws, input=job.input)
         new.timings = dict(job.timings)
-        new.points, new.colours = self.rec.reconstruct(job.raws, region, new.timings)
+        new.points, new.colours = reconstruct_in(self.rec, job.raws, region, new.timings)
         self._jobs[frame] = _Done(new)
 
     def close(self) -> None:

@@ -29,6 +29,15 @@ margin); :func:`pair_window` turns it into one stereo pair's
   demosaicing's neighbourhood, with even offsets so that a crop keeps its
   image's Bayer pattern.
 
+Two savings on top (:attr:`PairWindow.row_step`, :attr:`PairWindow.min_disp_kept`):
+only every second rectified row of the window is resampled, matched and
+triangulated (the tracker fits at most 10,000 points, and a hand at 450 mm
+gives a window 3-4 times that many; skipping rows keeps the disparity's
+resolution, skipping columns would not: half-resolution matching fused the
+fingers, 40 mm of error), and the matches behind the region's farthest depth
+(the background behind the hand, most of a window's points) are matched but
+not kept. SGBM's paths need a run-up before the region (:data:`SGBM_RUNUP`).
+
 The crop path then gives the same rectified pixels as the full image inside
 the window (:func:`crop_maps` shifts the fixed-point maps into the crop's
 coordinates exactly). Only the matchers' view of the border differs (SGBM's
@@ -44,12 +53,22 @@ import numpy as np
 
 from handtrack.stereo.rectify import RectifiedPair
 
-__all__ = ["PairWindow", "pair_window", "crop_maps", "crop_raw", "DEMOSAIC_MARGIN"]
+__all__ = ["PairWindow", "pair_window", "crop_maps", "crop_raw", "DEMOSAIC_MARGIN",
+           "SGBM_RUNUP"]
 
 #: Raw pixels kept around what the maps read, so that demosaicing the crop
 #: gives the full image's colours there (the widest method, ``anisotropic_hq``,
 #: reads 5 pixels around a site; a test checks the equality).
 DEMOSAIC_MARGIN = 6
+
+#: Columns of padding SGBM gets left of a window, at most (OpenCV matches no
+#: column before ``num_disp``; a window's first ``num_disp`` columns serve the
+#: search only, but the matcher's paths need a run-up before the region: the
+#: padding makes OpenCV match them too). Measured from the same states on the
+#: 8-sequence stereo harness, 2 rows in 1 (joint error): padding the whole
+#: ``num_disp`` (117-144 columns) 4.75 mm, 64 columns 4.73 mm, 16 columns 5.22
+#: mm; without a row step, all 4.60 mm, 16 columns 5.32 mm.
+SGBM_RUNUP = 64
 
 
 @dataclass(frozen=True)
@@ -74,6 +93,15 @@ class PairWindow:
         edge; the columns before it serve the search only).
     raw_left, raw_right : (int, int, int, int)
         ``(x0, y0, x1, y1)`` of the raw crops (even ``x0``, ``y0``).
+    row_step : int
+        Every ``row_step``-th rectified row of the window is reconstructed
+        (rows ``y0, y0 + row_step, ...``; columns all): the tracker needs
+        fewer points than a window's every pixel gives, and rows, unlike
+        columns, can be skipped without losing the disparity's resolution.
+    min_disp_kept : float
+        Matches of smaller disparity (full image, pixels) lie behind every
+        sphere of the region: they are matched (the band runs to the far
+        end), but not kept. 0: all kept.
     """
 
     rect: tuple[int, int, int, int]
@@ -82,6 +110,8 @@ class PairWindow:
     keep_x0: int
     raw_left: tuple[int, int, int, int]
     raw_right: tuple[int, int, int, int]
+    row_step: int = 1
+    min_disp_kept: float = 0.0
 
     @property
     def rect_right(self) -> tuple[int, int, int, int]:
@@ -91,9 +121,9 @@ class PairWindow:
 
     @property
     def pixels(self) -> int:
-        """Pixels of the rectified window."""
+        """Pixels of the rectified window that are matched (its rows at ``row_step``)."""
         x0, y0, x1, y1 = self.rect
-        return (x1 - x0) * (y1 - y0)
+        return (x1 - x0) * len(range(y0, y1, self.row_step))
 
 
 def _extent(c, z, r, f, centre):
@@ -129,7 +159,8 @@ def _raw_box(fixed_xy: np.ndarray, size: tuple[int, int], margin: int):
 
 def pair_window(pair: RectifiedPair, centres, radii, method: str = "sgbm",
                 block: int = 5, depth_range_mm: tuple[float, float] = (250.0, 1000.0),
-                max_fraction: float = 0.8, margin_px: int = DEMOSAIC_MARGIN
+                max_fraction: float = 0.8, margin_px: int = DEMOSAIC_MARGIN,
+                row_step: int = 1, keep_behind: bool = True
                 ) -> PairWindow | None:
     """The window and disparity band of one pair where spheres can be seen.
 
@@ -153,6 +184,13 @@ def pair_window(pair: RectifiedPair, centres, radii, method: str = "sgbm",
         image, None is returned (the whole image is as cheap).
     margin_px : int
         Raw pixels kept around what the maps read (demosaicing).
+    row_step : int
+        Reconstruct every ``row_step``-th row (:attr:`PairWindow.row_step`).
+    keep_behind : bool
+        False: the points behind the spheres' farthest depth are not kept
+        (:attr:`PairWindow.min_disp_kept`; most of a window's points are the
+        background behind the hand, which the tracker's distance filter
+        would drop).
 
     Returns
     -------
@@ -202,8 +240,10 @@ def pair_window(pair: RectifiedPair, centres, radii, method: str = "sgbm",
                      margin_px)
     if raw_l is None or raw_r is None:
         return None
+    behind = 0.0 if keep_behind else fb / float(np.max(z + r)) - 1.0
     return PairWindow(rect=(x0, y0, x1, y1), shift=lo, num_disp=num, keep_x0=keep_x0,
-                      raw_left=raw_l, raw_right=raw_r)
+                      raw_left=raw_l, raw_right=raw_r, row_step=int(row_step),
+                      min_disp_kept=max(behind, 0.0))
 
 
 def crop_raw(raw: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
@@ -212,8 +252,8 @@ def crop_raw(raw: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
     return raw[y0:y1, x0:x1]
 
 
-def crop_maps(fixed: tuple, rect: tuple[int, int, int, int], raw_box: tuple[int, int, int, int]
-              ) -> tuple[np.ndarray, np.ndarray]:
+def crop_maps(fixed: tuple, rect: tuple[int, int, int, int], raw_box: tuple[int, int, int, int],
+              row_step: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """A window of fixed-point rectification maps, in a raw crop's coordinates.
 
     Parameters
@@ -227,6 +267,8 @@ def crop_maps(fixed: tuple, rect: tuple[int, int, int, int], raw_box: tuple[int,
         by the leftmost column's map.
     raw_box : (x0, y0, x1, y1)
         The raw crop.
+    row_step : int
+        Every ``row_step``-th row of the window (from its first).
 
     Returns
     -------
@@ -235,8 +277,8 @@ def crop_maps(fixed: tuple, rect: tuple[int, int, int, int], raw_box: tuple[int,
     """
     x0, y0, x1, y1 = rect
     a = max(x0, 0)
-    xy = fixed[0][y0:y1, a:x1].astype(np.int32)
-    frac = fixed[1][y0:y1, a:x1]
+    xy = fixed[0][y0:y1:row_step, a:x1].astype(np.int32)
+    frac = fixed[1][y0:y1:row_step, a:x1]
     xy -= np.array([raw_box[0], raw_box[1]], dtype=np.int32)
     xy = np.clip(xy, -32768, 32767).astype(np.int16)
     if a > x0:  # replicate the first column, as the full image's matcher pads

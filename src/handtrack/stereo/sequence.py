@@ -83,6 +83,14 @@ class SequenceReconstructor:
         None: concatenate.
     disparity_options : dict, optional
         Extra keyword arguments of the disparity backend.
+    region_row_step : int
+        In a region (:meth:`reconstruct` with ``region``), reconstruct every
+        ``region_row_step``-th rectified row only
+        (:attr:`handtrack.stereo.roi.PairWindow.row_step`); the whole view
+        always uses every row.
+    keep_behind : bool
+        False: in a region, the points behind its farthest depth are not
+        kept (:func:`handtrack.stereo.roi.pair_window`).
 
     Notes
     -----
@@ -92,13 +100,16 @@ class SequenceReconstructor:
     def __init__(self, seq, method: str = "sgbm",
                  depth_range_mm: tuple[float, float] = (250.0, 1000.0),
                  colour_filter: ColourFilter | None = None,
-                 merge_voxel_mm: float | None = None, disparity_options: dict | None = None):
+                 merge_voxel_mm: float | None = None, disparity_options: dict | None = None,
+                 region_row_step: int = 1, keep_behind: bool = True):
         self.seq = seq
         self.method = method
         self.depth_range_mm = depth_range_mm
         self.colour_filter = colour_filter
         self.merge_voxel_mm = merge_voxel_mm
         self.disparity_options = disparity_options
+        self.region_row_step = int(region_row_step)
+        self.keep_behind = bool(keep_behind)
         where = getattr(seq, "yaml_path", None)
         if not seq.cameras:
             raise InputError("the sequence has no cameras to reconstruct from", where, "cameras")
@@ -167,22 +178,27 @@ class SequenceReconstructor:
             raws.append((raw_l, raw_r))
         return raws
 
-    def windows(self, region) -> list[PairWindow | None]:
+    def windows(self, region, row_step: int | None = None) -> list[PairWindow | None]:
         """Each pair's window and disparity band for a region (None: the whole pair).
 
         Parameters
         ----------
         region : (centres (M, 3), radii (M,)) or None
             Spheres (world, mm) the hand lies in.
+        row_step : int, optional
+            The windows' row step; default :attr:`region_row_step`.
         """
         if region is None:
             return [None] * len(self.pairs)
         centres, radii = region
         block = (self.disparity_options or {}).get("window", 5 if self.method == "sgbm" else 9)
-        return [pair_window(pair, centres, radii, self.method, block, self.depth_range_mm)
+        return [pair_window(pair, centres, radii, self.method, block, self.depth_range_mm,
+                            row_step=self.region_row_step if row_step is None else row_step,
+                            keep_behind=self.keep_behind)
                 for _, _, pair, _ in self.pairs]
 
-    def reconstruct(self, raws: list, region=None, timings: dict | None = None
+    def reconstruct(self, raws: list, region=None, timings: dict | None = None,
+                    row_step: int | None = None
                     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The merged cloud of one frame's images per pair (from :meth:`raws`).
 
@@ -198,6 +214,12 @@ class SequenceReconstructor:
             the whole image). None: the whole images and depth range.
         timings : dict, optional
             Adds each stage's milliseconds (:data:`STAGES`).
+        row_step : int, optional
+            Points of every ``row_step``-th rectified row only; default
+            :attr:`region_row_step` in a region and 1 for the whole view. The
+            tracking-driven loop gives its whole views the region's row step,
+            so that the tracker sees clouds of one density (it takes a cloud
+            with far fewer points than the last for a hand that moved away).
 
         Returns
         -------
@@ -206,14 +228,17 @@ class SequenceReconstructor:
             ``(None, None)`` when no pair has both images.
         """
         clouds = []
-        for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws, self.windows(region),
-                                               strict=True):
+        step = int(row_step) if row_step is not None else \
+            (self.region_row_step if region is not None else 1)
+        for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws,
+                                               self.windows(region, step), strict=True):
             if raw is None:
                 continue
             clouds.append(pair_to_cloud(
                 raw[0], raw[1], cl, cr, method=self.method, depth_range_mm=self.depth_range_mm,
                 colour_filter=self.colour_filter, pair=pair,
-                disparity_options=self.disparity_options, roi=roi, timings=timings))
+                disparity_options=self.disparity_options, roi=roi, timings=timings,
+                row_step=step))
         if not clouds:
             return None, None
         t0 = time.perf_counter()

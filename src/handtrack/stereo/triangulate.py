@@ -20,7 +20,8 @@ __all__ = ["disparity_to_cloud", "merge_clouds"]
 
 def disparity_to_cloud(disp: np.ndarray, pair: RectifiedPair, left_colour_image=None,
                        mask: np.ndarray | None = None, origin: tuple[int, int] | None = None,
-                       disparity_offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                       disparity_offset: float = 0.0, row_step: int = 1
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate a disparity map of a rectified pair.
 
     Parameters
@@ -42,6 +43,9 @@ def disparity_to_cloud(disp: np.ndarray, pair: RectifiedPair, left_colour_image=
         the pair's images. Default: the whole image.
     disparity_offset : float
         Added to every disparity first (a crop's band offset, pixels).
+    row_step : int
+        Row ``y`` of ``disp`` is the rectified row ``y0 + row_step * y`` (a
+        window of every ``row_step``-th row, :attr:`PairWindow.row_step`).
 
     Returns
     -------
@@ -53,7 +57,10 @@ def disparity_to_cloud(disp: np.ndarray, pair: RectifiedPair, left_colour_image=
     disp = np.asarray(disp)
     H, W = disp.shape
     x0, y0 = (0, 0) if origin is None else (int(origin[0]), int(origin[1]))
-    if x0 < 0 or y0 < 0 or x0 + W > pair.size[0] or y0 + H > pair.size[1]:
+    step = int(row_step)
+    if step < 1:
+        raise ValueError(f"row_step must be >= 1, got {row_step}")
+    if x0 < 0 or y0 < 0 or x0 + W > pair.size[0] or y0 + step * (H - 1) + 1 > pair.size[1]:
         raise ValueError(f"disparity is {W}x{H} at ({x0}, {y0}), the rectified pair is "
                          f"{pair.size[0]}x{pair.size[1]}")
     if origin is None and (W, H) != tuple(pair.size):
@@ -78,14 +85,14 @@ def disparity_to_cloud(disp: np.ndarray, pair: RectifiedPair, left_colour_image=
     return _triangulate(np.ascontiguousarray(disp, dtype=np.float32), m, use_mask, col,
                         left_colour_image is not None, Q, np.ascontiguousarray(Rw),
                         np.ascontiguousarray(tw, dtype=np.float64), x0, y0,
-                        float(disparity_offset))
+                        float(disparity_offset), step)
 
 
 @njit(cache=True, nogil=True)
-def _triangulate(disp, mask, use_mask, col, use_col, Q, Rw, tw, x0, y0, d0):
+def _triangulate(disp, mask, use_mask, col, use_col, Q, Rw, tw, x0, y0, d0, step):
     """Kept pixels -> world points and colours (row-major order); no BLAS call.
 
-    Pixel (x, y) of ``disp`` is the rectified (x0 + x, y0 + y), its disparity
+    Pixel (x, y) of ``disp`` is the rectified (x0 + x, y0 + step * y), its disparity
     ``d0 + disp[y, x]``.
     """
     H, W = disp.shape
@@ -100,7 +107,7 @@ def _triangulate(disp, mask, use_mask, col, use_col, Q, Rw, tw, x0, y0, d0):
     grey = col.shape[2] == 1
     k = 0
     for y in range(H):
-        yr = Q[1, 1] * (y + y0) + Q[1, 3]
+        yr = Q[1, 1] * (step * y + y0) + Q[1, 3]
         for x in range(W):
             d = disp[y, x]
             if d + d0 > 0 and np.isfinite(d) and (not use_mask or mask[y, x]):
