@@ -41,14 +41,23 @@ import time
 from pathlib import Path
 
 PANGRAM = "PORTEZCEVIEUXWHISKYAUJUGEBLONDQUIFUME"
-#: seed -> the synthetic hand's scale (the default hand's lengths times this)
+#: seed -> the synthetic hand's scale (the default hand's lengths times this).
+#: ``tuning``: the seeds whose results were looked at while the templates, thresholds
+#: and segment rules were chosen (gestures 1 and 11-13, lsf 1, 5 and 11-12, stereo 21:
+#: the first session scored 11-13 / 11-12 / 21 and then changed things, so they are
+#: tuning seeds now). ``test``: held-out seeds, run only once the code was final
+#: (``--seeds test``, the default); ``--seeds tuning`` reruns the others.
 SETS = {
-    "depth / gestures": dict(script="gestures", seeds={11: 0.9, 12: 1.0, 13: 1.1},
-                            source="clouds", vocabulary="gestures", hold=(16, 24)),
-    "depth / lsf": dict(script=f"lsf:{PANGRAM}", seeds={11: 0.92, 12: 1.08}, source="clouds",
-                        vocabulary="lsf", hold=(14, 20), abduction=2.0),
-    "stereo / gestures": dict(script="gestures", seeds={21: 1.05}, source="images",
-                              vocabulary="gestures", hold=(10, 14)),
+    "depth / gestures": dict(script="gestures", source="clouds", vocabulary="gestures",
+                            hold=(16, 24), tuning={11: 0.9, 12: 1.0, 13: 1.1, 1: 1.0},
+                            test={41: 0.9, 42: 1.0, 43: 1.1}),
+    "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
+                        hold=(14, 20), abduction=2.0,
+                        tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
+                        test={41: 0.92, 42: 1.08, 43: 1.0}),
+    "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
+                              hold=(10, 14), tuning={21: 1.05},
+                              test={41: 0.95, 42: 1.05}),
 }
 #: rms change of every joint angle of each held posture (degrees): no hold is exactly a
 #: template's pose
@@ -63,7 +72,7 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.pipeline import track_sequence
     from handtrack.synth.labelled import synthesize_script
 
-    scale = cfg["seeds"][seed]
+    scale = {**cfg["tuning"], **cfg["test"]}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
            f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}" if abd != VARIATION_DEG else ""))
@@ -116,6 +125,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
+    ap.add_argument("--seeds", choices=("test", "tuning"), default="test",
+                    help="the held-out test seeds (default) or the tuning seeds")
+    ap.add_argument("--lsf-abduction", type=float, default=None, metavar="DEG",
+                    help="the LSF set's finger abduction variation (default 2 degrees)")
+    ap.add_argument("--only", choices=("gestures", "lsf", "stereo"), default=None,
+                    help="one set only (gestures: the depth gestures set)")
     args = ap.parse_args(argv)
 
     from handtrack.posture.evaluate import evaluate_labels, format_confusion
@@ -123,12 +138,18 @@ def main(argv=None) -> int:
 
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; cache {cache}")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; cache {cache}; "
+          f"{args.seeds} seeds")
     results = {}
     for name, cfg in SETS.items():
         if args.no_stereo and cfg["source"] == "images":
             continue
-        seeds = list(cfg["seeds"])[:1] if args.quick else list(cfg["seeds"])
+        if args.only and name != {"gestures": "depth / gestures", "lsf": "depth / lsf",
+                                  "stereo": "stereo / gestures"}[args.only]:
+            continue
+        if args.lsf_abduction is not None and cfg["vocabulary"] == "lsf":
+            cfg = {**cfg, "abduction": args.lsf_abduction}
+        seeds = list(cfg[args.seeds])[:1] if args.quick else list(cfg[args.seeds])
         reports = []
         for seed in seeds:
             seq, out, track_ms = _prepare(cache, name, cfg, seed)

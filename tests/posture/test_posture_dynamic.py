@@ -74,3 +74,23 @@ def test_letter_path_is_mirrored_for_the_camera():
     assert P[1, 0] == pytest.approx(-80.0) and P[1, 1] == pytest.approx(0.0)
     Q = resample_path(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]), 5)
     np.testing.assert_allclose(Q, [[0, 0], [0.5, 0], [1, 0], [1, 0.5], [1, 1]])
+
+
+def test_a_letter_is_found_when_the_tracker_loses_a_finger_as_it_starts(model):
+    # measured on the merged tracker (lsf seed 11, a tuning seed): as J's movement
+    # starts, the fit swaps the little finger for the ring finger and shifts the hand
+    # 15 mm for a few frames (the little tip 60 mm off, J's handshape not recognised);
+    # the segment must still start where the hand starts moving, not after the glitch
+    s = make_script("lsf:UJU", seed=2, hold=(10, 14), variation_deg=0.0)
+    (t0, t1, g), = s.segments
+    assert g == "lsf_j"
+    poses = s.poses.copy()
+    for f in range(t0 + 2, t0 + 7):  # 5 frames: longer than the handshape gaps bridged
+        p = poses[f]
+        p[18:22], p[22:26] = p[22:26].copy(), p[18:22].copy()  # ring <-> little
+        p[0] += 15.0
+    J = np.array([model.joints(p) for p in poses])
+    _, segs = recognize_sequence(np.arange(len(J)), J, load_vocabulary("lsf"))
+    found = [x for x in segs if x.name == "lsf_j"]
+    assert len(found) == 1, segs
+    assert abs(found[0].start - t0) <= 5 and abs(found[0].end - t1) <= 5, (t0, t1, found)

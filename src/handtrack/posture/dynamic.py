@@ -283,6 +283,7 @@ def _letters(frames, nll, fits, joints, classifier, view, side, voc) -> list[Seg
     right, down = np.asarray(view.right, float), np.asarray(view.down, float)
     sx = -1.0 if side == "right" else 1.0
     nll = np.where(np.isfinite(nll), nll, np.inf)
+    hand_v = _hand_speed(joints, right, down, L)
     best_static = nll[:, c.static_idx].min(axis=1)
     out = []
     for name in voc.dynamic_names:
@@ -336,19 +337,39 @@ def _letters(frames, nll, fits, joints, classifier, view, side, voc) -> list[Seg
                         if rms < best[0]:
                             best = (rms, s0, e0)
                 rms, s0, e0 = best
-                # the segment covers the whole movement: widened (by 6 frames at most)
-                # to where the tip's speed falls under 15% of its peak in the stretch
-                slow = 0.15 * float(v[s0:e0 + 1].max())
-                for _ in range(6):
-                    if s0 > 0 and v[s0] > slow:
-                        s0 -= 1
-                    if e0 + 1 < len(v) and v[e0 + 1] > slow:
-                        e0 += 1
                 score = float(np.exp(-0.5 * (rms / tol) ** 2)) if np.isfinite(rms) else 0.0
                 if score >= min_score:
-                    out.append(Segment(int(frames[a0 + s0]), int(frames[a0 + e0]), name,
-                                       score))
+                    g0, g1 = _whole_movement(hand_v, a0 + s0, a0 + e0)
+                    out.append(Segment(int(frames[g0]), int(frames[g1]), name, score))
     return out
+
+
+def _hand_speed(joints, right, down, L) -> np.ndarray:
+    """The palm centre's speed in the camera's image plane (palm lengths a frame,
+    the mean over 3 frames), (F,); 0 where not fitted."""
+    palm = np.concatenate([joints[:, :1], joints[:, _MCPS]], axis=1).mean(axis=1)
+    pq = np.column_stack([palm @ right, palm @ down]) / L
+    v = np.nan_to_num(np.r_[0.0, np.linalg.norm(np.diff(pq, axis=0), axis=1)])
+    return np.convolve(v, np.ones(3) / 3, mode="same")
+
+
+def _whole_movement(v, s0: int, e0: int, slow: float = 0.2) -> tuple[int, int]:
+    """The stretch ``s0..e0`` (frame indices) widened to the whole movement of the
+    hand: while the palm's speed ``v`` stays above ``slow`` times its peak in the
+    stretch, by at most half the stretch's length on each side.
+
+    The palm, not the drawing fingertip: a tracker that loses a finger as the hand
+    starts moving (the fingertip jumps, the handshape is not recognised for a few
+    frames) still follows the palm, and the movement of a letter is the hand's.
+    """
+    lim = max(1, (e0 - s0 + 1) // 2)
+    thr = slow * float(v[s0:e0 + 1].max())
+    a, b = s0, e0
+    while a > 0 and s0 - a < lim and v[a - 1] > thr:
+        a -= 1
+    while b + 1 < len(v) and b - e0 < lim and v[b + 1] > thr:
+        b += 1
+    return a, b
 
 
 def find_segments(frames, labels, feats, nll, fits, joints, classifier, view, side="right"):
