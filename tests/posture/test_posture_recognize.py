@@ -55,6 +55,25 @@ def test_temporal_filter_minimum_duration():
     assert out[13:] == ["b", "b", "b"]                 # 2 unknown frames do not
 
 
+def test_temporal_filter_hysteresis_does_not_add_delay():
+    # measured on lsf tuning seed 11: the first frame of O's hold still showed C (C
+    # kept by the hysteresis while O was already the best, then 3 more frames for O)
+    f = TemporalFilter(min_frames=3)
+    for _ in range(4):
+        f.update("a")
+    # b is the best but a is kept by the hysteresis for 2 frames, then b wins outright
+    out = [f.update("a", "b"), f.update("a", "b"), f.update("b", "b")]
+    assert out == ["a", "a", "b"]
+    # a frame where the label shown is the best again restarts the count
+    out = [f.update("a", "a"), f.update("a", "a"), f.update("b", "b"), f.update("a", "a"),
+           f.update("a", "a")]
+    assert out == ["b", "b", "b", "b", "b"]
+    assert f.update("a") == "a"                         # the third win in a row
+    # an unknown frame in between restarts it too (a transition passing by a shape)
+    out = [f.update("b"), f.update("b"), f.update(UNKNOWN), f.update("b")]
+    assert out == ["a", "a", "a", "a"]
+
+
 def test_recogniser_hysteresis_keeps_label_near_a_boundary(models):
     voc = load_vocabulary("gestures")
     m = models[1.0]

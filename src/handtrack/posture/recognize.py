@@ -211,6 +211,13 @@ class PostureClassifier:
 class TemporalFilter:
     """Minimum duration: a new label must win ``min_frames`` frames in a row.
 
+    A label (a posture or ``unknown``) replaces the one shown after it was the
+    frame's own winner ``min_frames`` frames in a row, the last of them also
+    with the hysteresis toward the label shown (``best``: the winner without
+    hysteresis, ``raw``: with it). So the frames in which the label shown is
+    only kept by the hysteresis count toward the new one's duration, and the
+    hysteresis and the minimum duration do not add up to a longer delay.
+
     Parameters
     ----------
     min_frames : int
@@ -222,15 +229,17 @@ class TemporalFilter:
         self.current = UNKNOWN
         self._cand, self._count = None, 0
 
-    def update(self, raw: str) -> str:
-        """The filtered label after this frame's ``raw`` label."""
-        if raw == self.current:
+    def update(self, raw: str, best: str | None = None) -> str:
+        """The filtered label after this frame's ``raw`` label (with hysteresis
+        toward the label shown) and ``best`` (without; default ``raw``)."""
+        best = raw if best is None else best
+        if best == self.current:
             self._cand, self._count = None, 0
-        elif raw == self._cand:
+        elif best == self._cand:
             self._count += 1
         else:
-            self._cand, self._count = raw, 1
-        if self._cand is not None and self._count >= self.min_frames:
+            self._cand, self._count = best, 1
+        if raw == self._cand and self._count >= self.min_frames:
             self.current, self._cand, self._count = self._cand, None, 0
         return self.current
 
@@ -284,7 +293,8 @@ class GestureRecognizer:
         nll, fit = c.scores(x)
         cur = self.filter.current if self.filter.current != UNKNOWN else None
         raw, rs = c.decide(nll, fit, cur)
-        lab = self.filter.update(raw)
+        best = raw if cur is None or raw != cur else c.decide(nll, fit)[0]
+        lab = self.filter.update(raw, best)
         score = 0.0 if lab == UNKNOWN or not np.isfinite(fit).all() else \
             float(fit[c.index[lab]])
         out = FrameLabel(f, lab, score, raw, rs)
