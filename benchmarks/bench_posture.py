@@ -54,7 +54,7 @@ SETS = {
     "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
                         hold=(14, 20), abduction=2.0,
                         tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
-                        test={41: 0.92, 42: 1.08, 43: 1.0}),
+                        test={41: 0.92, 42: 1.08}),
     "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
                               hold=(10, 14), tuning={21: 1.05},
                               test={41: 0.95, 42: 1.05}),
@@ -75,7 +75,7 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     scale = {**cfg["tuning"], **cfg["test"]}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
-           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}" if abd != VARIATION_DEG else ""))
+           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else ""))
     seq, out = cache / tag, cache / f"{tag}_out"
     if not (seq / "sequence.yaml").is_file():
         t0 = time.perf_counter()

@@ -8,7 +8,7 @@ from handtrack.io.hand_file import default_hand
 from handtrack.model.hand_model import HandModel
 from handtrack.posture.features import posture_features
 from handtrack.posture.library import load_vocabulary
-from handtrack.synth.labelled import make_script
+from handtrack.synth.labelled import make_script, touching_fingers
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +51,26 @@ def test_doubled_letter_moves_sideways_between(model):
     assert len(runs) == 2
     x0, x1 = s.poses[runs[0], 0], s.poses[runs[1], 0]
     assert x1 - x0 == pytest.approx(-35.0, abs=3.0)  # toward the signer's right
+
+
+def test_only_fingers_touching_a_neighbour_vary_their_abduction_less():
+    voc = load_vocabulary("lsf")
+    touch = {n: "".join("x" if t else "." for t in touching_fingers(voc.postures[n].angles))
+             for n in ("lsf_u", "lsf_r", "lsf_v", "lsf_w", "lsf_d", "lsf_a")}
+    # together (U), crossed (R), a fist (A): touching; spread (V's index and middle, W),
+    # an extended finger beside folded ones (D's index): not
+    assert touch == {"lsf_u": "xxxx", "lsf_r": "xxxx", "lsf_v": "..xx", "lsf_w": "....",
+                     "lsf_d": ".xxx", "lsf_a": "xxxx"}
+    s = make_script("lsf:" + "UV" * 30, seed=3, hold=(3, 4), variation_deg=5.0,
+                    abduction_deg=2.0)
+    dev = {"lsf_u": [], "lsf_v": []}
+    for f in range(1, len(s.labels)):
+        lab = s.labels[f]
+        if lab in dev and s.labels[f - 1] != lab:  # the first frame of each hold
+            d = np.degrees(s.poses[f, 6:] - voc.postures[lab].angles[6:])
+            dev[lab].append(d[[11 - 6, 15 - 6]])  # index and middle abduction
+    su, sv = (float(np.sqrt(np.mean(np.square(dev[n])))) for n in ("lsf_u", "lsf_v"))
+    assert len(dev["lsf_u"]) == 30 and 1.4 < su < 2.6 and 3.8 < sv < 6.2, (su, sv)
 
 
 def test_bad_scripts():

@@ -46,7 +46,7 @@ from handtrack.errors import InputError
 from handtrack.synth.motion import DEFAULT_WRIST, facing_rotation, open_pose
 
 __all__ = ["Script", "make_script", "synthesize_script", "GESTURE_ITEMS", "write_labels",
-           "write_gesture_truth"]
+           "write_gesture_truth", "touching_fingers"]
 
 #: The items of the ``gestures`` script.
 GESTURE_ITEMS = ("point", "victory", "three", "four", "thumbs_up", "ok", "pinch",
@@ -71,6 +71,35 @@ class Script:
     segments: list = field(default_factory=list)
 
 
+#: the fingers' (index, middle, ring, little) MCP abduction and flexion in the 20
+#: joint angles (the 26 pose parameters less the 6 of the whole hand)
+_ABD = np.array([5, 9, 13, 17])
+_FLEX = np.array([4, 8, 12, 16])
+
+
+def touching_fingers(angles, apart_deg: float = 6.0, flex_deg: float = 30.0) -> np.ndarray:
+    """Which of the four fingers touch a neighbour in a pose, (4,) bool.
+
+    Two neighbouring fingers touch when they bend alike (MCP flexions within
+    ``flex_deg``) and lie side by side or crossed: the finger nearer the thumb
+    less than ``apart_deg`` further toward the thumb than the other (as in a
+    fist, B, U, H, or R's crossed fingers; not V's or W's spread ones, nor an
+    extended finger beside folded ones).
+
+    Parameters
+    ----------
+    angles : array_like, shape (26,)
+        Pose parameters (radians).
+    """
+    a = np.degrees(np.asarray(angles, float)[6:])
+    abd, flex = a[_ABD], a[_FLEX]
+    pair = (np.abs(flex[:-1] - flex[1:]) <= flex_deg) & (abd[:-1] - abd[1:] < apart_deg)
+    out = np.zeros(4, bool)
+    out[:-1] |= pair
+    out[1:] |= pair
+    return out
+
+
 class _Timeline:
     """Frames of (joint angles, translation offset, rotation delta) and labels."""
 
@@ -83,6 +112,7 @@ class _Timeline:
         abd = variation_deg if abduction_deg is None else abduction_deg
         self.variation = np.radians([abd if n.endswith("_abd") and not n.startswith("thumb")
                                      else variation_deg for n in PARAM_NAMES[6:]])
+        self.apart = np.radians(variation_deg)  # a finger touching no neighbour
         self.lo, self.hi = (x[6:] for x in default_limits())
         self.rows: list[np.ndarray] = []
         self.labels: list[str] = []
@@ -95,8 +125,10 @@ class _Timeline:
         p = self.voc.postures[name]
         a = p.angles[6:]
         if np.any(self.variation > 0):
-            a = np.clip(a + self.rng.normal(0.0, 1.0, a.shape) * self.variation, self.lo,
-                        self.hi)
+            var = self.variation.copy()
+            alone = ~touching_fingers(p.angles)
+            var[_ABD[alone]] = self.apart
+            a = np.clip(a + self.rng.normal(0.0, 1.0, a.shape) * var, self.lo, self.hi)
         return np.concatenate([a, np.asarray(dt, float), p.orient])
 
     @property
@@ -268,8 +300,10 @@ def make_script(script: str, seed: int = 0, side: str = "right", vocabulary=None
         Standard deviation (degrees) of a random change of every joint angle
         of each held posture (0: exactly the vocabulary's pose).
     abduction_deg : float, optional
-        The same for the four fingers' abductions (default ``variation_deg``):
-        fingers held together or crossed press on each other, and vary less.
+        The same for the abduction of the fingers that touch a neighbour
+        (:func:`touching_fingers`; default ``variation_deg``): fingers held
+        together or crossed press on each other, and vary less; the others'
+        abductions vary by ``variation_deg``.
 
     Raises
     ------
