@@ -1,28 +1,41 @@
 """Posture and gesture recognition end to end: synthetic labelled sequences ->
 tracking (depth clouds, stereo) -> labels, scored against the truth.
 
-    python benchmarks/bench_posture.py            # the full set (first run: synthesis and
-                                                  # tracking, about 30 min on 2 busy cores)
+    python benchmarks/bench_posture.py            # the held-out test seeds (first run:
+                                                  # synthesis and tracking, about an hour
+                                                  # on 2 busy cores)
     python benchmarks/bench_posture.py --quick    # one sequence per set
     python benchmarks/bench_posture.py --no-stereo
+    python benchmarks/bench_posture.py --seeds tuning   # the seeds looked at while tuning
+    python benchmarks/bench_posture.py --only lsf --lsf-abduction 5
 
 The sequences are scripted by :mod:`handtrack.synth.labelled` (``handtrack synth
 --script``) and tracked with the default settings (``handtrack track``); both are
 cached in ``--cache`` (default ``~/.cache/handtrack/bench_posture``), so a rerun
-only recognises and scores. The recogniser's thresholds were tuned on seeds 1-9
-(gestures seed 1, lsf seeds 1 and 5); the scored sequences use other seeds:
+only recognises and scores.
 
-* depth clouds, ``gestures`` script: seeds 11, 12, 13 (hands 0.9, 1.0, 1.1 times the
+Seeds (``SETS``): the *tuning* seeds are those whose results were looked at while the
+templates, thresholds, filter and segment rules were chosen (gestures 1 and 11-13; lsf
+1, 5, 11, 12; stereo 21: the first version scored 11-13 / 11-12 / 21 and was changed
+after, so they count as tuning seeds now). The *test* seeds (41-43 / 41-42 / 41-42)
+were run once, with the code final; ``--seeds test`` (the default) scores them:
+
+* depth clouds, ``gestures`` script: seeds 41, 42, 43 (hands 0.9, 1.0, 1.1 times the
   default hand);
 * depth clouds, ``lsf:PORTEZCEVIEUXWHISKYAUJUGEBLONDQUIFUME`` (a French pangram: all 26
-  letters): seeds 11, 12 (hands 0.92 and 1.08 times);
-* stereo (two cameras, SGBM), ``gestures`` script with shorter holds: seed 21 (1.05 times).
+  letters): seeds 41, 42 (hands 0.92 and 1.08 times);
+* stereo (two cameras, SGBM), ``gestures`` script with shorter holds (10-13 frames,
+  about 550 frames a sequence): seeds 41, 42 (0.95 and 1.05 times).
 
 Every held posture's joint angles differ from the vocabulary's by a random 5 degrees
-rms (``variation_deg``), so no frame shows exactly a template's pose; the LSF set's
-finger abductions by 2 degrees (fingers held together, as in U, H, N, or crossed, as in
-R, press on each other; and the model's abduction limits, +-15 degrees, leave R's
-crossing only 30 degrees from U's fingers side by side).
+rms (``variation_deg``), so no frame shows exactly a template's pose. In the LSF set,
+the abduction of a finger that touches a neighbour (held together as in U, H, N, B,
+crossed as in R, folded side by side as in a fist) varies by 2 degrees
+(``abduction_deg``; :func:`handtrack.synth.labelled.touching_fingers`): such fingers
+press on each other, and the model's abduction limits (+-15 degrees) leave R's crossing
+only 30 degrees from U's fingers side by side. Spread or lone fingers (V, W, F, D's
+index) vary by 5 like every joint. ``--lsf-abduction 5`` varies every finger by 5
+(U and R then become ambiguous, see docs/postures.md).
 
 Prints, per set: the per-class precision / recall table and the confusion matrix of the
 frame labels (held frames only; transitions are not scored), the dynamic gestures found

@@ -31,8 +31,9 @@ Letters with movement (``lsf_j``, ``lsf_z``)
     matches best (0.6 to 1.4 times the path's length, the palm travelling at
     least 0.4 of the tip's way: the hand draws, not a finger folding): score
     ``exp(-0.5 (rms / tolerance)^2)``, kept when at least ``min_score``; the
-    segment is that stretch widened to the whole movement (by up to 6 frames,
-    to where the tip's speed falls under 15% of its peak).
+    segment is that stretch widened to the whole movement of the hand (while
+    the palm centre's speed stays above 20% of its peak in the stretch, by at
+    most half the stretch's length on each side; :func:`_whole_movement`).
 
 Only the kinds a vocabulary lists are looked for: transitions when it has
 ``transitions``, wave and swipes when its ``motions`` name them, letters when
