@@ -188,19 +188,27 @@ class PostureClassifier:
     def decide(self, nll, fit, current: str | None = None) -> tuple[str, float]:
         """The raw label and its score from :meth:`scores`, with hysteresis toward
         ``current`` (the filtered label shown now)."""
+        raw, score, _ = self.decide_both(nll, fit, current)
+        return raw, score
+
+    def decide_both(self, nll, fit, current: str | None = None) -> tuple[str, float, str]:
+        """``(raw, score, best)``: :meth:`decide`'s label and score, and the label
+        the frame gives without the hysteresis (``raw`` unless the hysteresis
+        keeps ``current``)."""
         if not np.isfinite(nll[0]):
-            return UNKNOWN, 0.0
+            return UNKNOWN, 0.0, UNKNOWN
         b, second = _best_two(nll, self.static_idx)
+        if fit[b] < self.min_score or self._zmax[b] > self.max_z or (
+                second >= 0 and nll[second] - nll[b] < self.margin):
+            best, score = UNKNOWN, 0.0
+        else:
+            best, score = self.names[b], float(fit[b])
         if current is not None and current in self.index:
             c = self.index[current]
             if (self.static[c] and nll[c] - nll[b] <= self.hysteresis
                     and fit[c] >= 0.5 * self.min_score):
-                return current, float(fit[c])
-        if fit[b] < self.min_score or self._zmax[b] > self.max_z:
-            return UNKNOWN, 0.0
-        if second >= 0 and nll[second] - nll[b] < self.margin:
-            return UNKNOWN, 0.0
-        return self.names[b], float(fit[b])
+                return current, float(fit[c]), best
+        return best, score, best
 
     def classify(self, joints) -> tuple[str, float]:
         """The label and score of one hand, without any temporal filter."""
@@ -292,8 +300,7 @@ class GestureRecognizer:
         x = c.features(X)
         nll, fit = c.scores(x)
         cur = self.filter.current if self.filter.current != UNKNOWN else None
-        raw, rs = c.decide(nll, fit, cur)
-        best = raw if cur is None or raw != cur else c.decide(nll, fit)[0]
+        raw, rs, best = c.decide_both(nll, fit, cur)
         lab = self.filter.update(raw, best)
         score = 0.0 if lab == UNKNOWN or not np.isfinite(fit).all() else \
             float(fit[c.index[lab]])
