@@ -1,28 +1,41 @@
 """Posture and gesture recognition end to end: synthetic labelled sequences ->
 tracking (depth clouds, stereo) -> labels, scored against the truth.
 
-    python benchmarks/bench_posture.py            # the full set (first run: synthesis and
-                                                  # tracking, about 30 min on 2 busy cores)
+    python benchmarks/bench_posture.py            # the held-out test seeds (first run:
+                                                  # synthesis and tracking, about an hour
+                                                  # on 2 busy cores)
     python benchmarks/bench_posture.py --quick    # one sequence per set
     python benchmarks/bench_posture.py --no-stereo
+    python benchmarks/bench_posture.py --seeds tuning   # the seeds looked at while tuning
+    python benchmarks/bench_posture.py --only lsf --lsf-abduction 5
 
 The sequences are scripted by :mod:`handtrack.synth.labelled` (``handtrack synth
 --script``) and tracked with the default settings (``handtrack track``); both are
 cached in ``--cache`` (default ``~/.cache/handtrack/bench_posture``), so a rerun
-only recognises and scores. The recogniser's thresholds were tuned on seeds 1-9
-(gestures seed 1, lsf seeds 1 and 5); the scored sequences use other seeds:
+only recognises and scores.
 
-* depth clouds, ``gestures`` script: seeds 11, 12, 13 (hands 0.9, 1.0, 1.1 times the
+Seeds (``SETS``): the *tuning* seeds are those whose results were looked at while the
+templates, thresholds, filter and segment rules were chosen (gestures 1 and 11-13; lsf
+1, 5, 11, 12; stereo 21: the first version scored 11-13 / 11-12 / 21 and was changed
+after, so they count as tuning seeds now). The *test* seeds (41-43 / 41-42 / 41-42)
+were run once, with the code final; ``--seeds test`` (the default) scores them:
+
+* depth clouds, ``gestures`` script: seeds 41, 42, 43 (hands 0.9, 1.0, 1.1 times the
   default hand);
 * depth clouds, ``lsf:PORTEZCEVIEUXWHISKYAUJUGEBLONDQUIFUME`` (a French pangram: all 26
-  letters): seeds 11, 12 (hands 0.92 and 1.08 times);
-* stereo (two cameras, SGBM), ``gestures`` script with shorter holds: seed 21 (1.05 times).
+  letters): seeds 41, 42 (hands 0.92 and 1.08 times);
+* stereo (two cameras, SGBM), ``gestures`` script with shorter holds (10-13 frames,
+  about 550 frames a sequence): seeds 41, 42 (0.95 and 1.05 times).
 
 Every held posture's joint angles differ from the vocabulary's by a random 5 degrees
-rms (``variation_deg``), so no frame shows exactly a template's pose; the LSF set's
-finger abductions by 2 degrees (fingers held together, as in U, H, N, or crossed, as in
-R, press on each other; and the model's abduction limits, +-15 degrees, leave R's
-crossing only 30 degrees from U's fingers side by side).
+rms (``variation_deg``), so no frame shows exactly a template's pose. In the LSF set,
+the abduction of a finger that touches a neighbour (held together as in U, H, N, B,
+crossed as in R, folded side by side as in a fist) varies by 2 degrees
+(``abduction_deg``; :func:`handtrack.synth.labelled.touching_fingers`): such fingers
+press on each other, and the model's abduction limits (+-15 degrees) leave R's crossing
+only 30 degrees from U's fingers side by side. Spread or lone fingers (V, W, F, D's
+index) vary by 5 like every joint. ``--lsf-abduction 5`` varies every finger by 5
+(U and R then become ambiguous, see docs/postures.md).
 
 Prints, per set: the per-class precision / recall table and the confusion matrix of the
 frame labels (held frames only; transitions are not scored), the dynamic gestures found
@@ -41,14 +54,23 @@ import time
 from pathlib import Path
 
 PANGRAM = "PORTEZCEVIEUXWHISKYAUJUGEBLONDQUIFUME"
-#: seed -> the synthetic hand's scale (the default hand's lengths times this)
+#: seed -> the synthetic hand's scale (the default hand's lengths times this).
+#: ``tuning``: the seeds whose results were looked at while the templates, thresholds
+#: and segment rules were chosen (gestures 1 and 11-13, lsf 1, 5 and 11-12, stereo 21:
+#: the first session scored 11-13 / 11-12 / 21 and then changed things, so they are
+#: tuning seeds now). ``test``: held-out seeds, run only once the code was final
+#: (``--seeds test``, the default); ``--seeds tuning`` reruns the others.
 SETS = {
-    "depth / gestures": dict(script="gestures", seeds={11: 0.9, 12: 1.0, 13: 1.1},
-                            source="clouds", vocabulary="gestures", hold=(16, 24)),
-    "depth / lsf": dict(script=f"lsf:{PANGRAM}", seeds={11: 0.92, 12: 1.08}, source="clouds",
-                        vocabulary="lsf", hold=(14, 20), abduction=2.0),
-    "stereo / gestures": dict(script="gestures", seeds={21: 1.05}, source="images",
-                              vocabulary="gestures", hold=(10, 14)),
+    "depth / gestures": dict(script="gestures", source="clouds", vocabulary="gestures",
+                            hold=(16, 24), tuning={11: 0.9, 12: 1.0, 13: 1.1, 1: 1.0},
+                            test={41: 0.9, 42: 1.0, 43: 1.1}),
+    "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
+                        hold=(14, 20), abduction=2.0,
+                        tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
+                        test={41: 0.92, 42: 1.08}),
+    "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
+                              hold=(10, 14), tuning={21: 1.05},
+                              test={41: 0.95, 42: 1.05}),
 }
 #: rms change of every joint angle of each held posture (degrees): no hold is exactly a
 #: template's pose
@@ -63,10 +85,10 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.pipeline import track_sequence
     from handtrack.synth.labelled import synthesize_script
 
-    scale = cfg["seeds"][seed]
+    scale = {**cfg["tuning"], **cfg["test"]}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
-           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}" if abd != VARIATION_DEG else ""))
+           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else ""))
     seq, out = cache / tag, cache / f"{tag}_out"
     if not (seq / "sequence.yaml").is_file():
         t0 = time.perf_counter()
@@ -116,6 +138,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
+    ap.add_argument("--seeds", choices=("test", "tuning"), default="test",
+                    help="the held-out test seeds (default) or the tuning seeds")
+    ap.add_argument("--lsf-abduction", type=float, default=None, metavar="DEG",
+                    help="the LSF set's finger abduction variation (default 2 degrees)")
+    ap.add_argument("--only", choices=("gestures", "lsf", "stereo"), default=None,
+                    help="one set only (gestures: the depth gestures set)")
     args = ap.parse_args(argv)
 
     from handtrack.posture.evaluate import evaluate_labels, format_confusion
@@ -123,12 +151,18 @@ def main(argv=None) -> int:
 
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; cache {cache}")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; cache {cache}; "
+          f"{args.seeds} seeds")
     results = {}
     for name, cfg in SETS.items():
         if args.no_stereo and cfg["source"] == "images":
             continue
-        seeds = list(cfg["seeds"])[:1] if args.quick else list(cfg["seeds"])
+        if args.only and name != {"gestures": "depth / gestures", "lsf": "depth / lsf",
+                                  "stereo": "stereo / gestures"}[args.only]:
+            continue
+        if args.lsf_abduction is not None and cfg["vocabulary"] == "lsf":
+            cfg = {**cfg, "abduction": args.lsf_abduction}
+        seeds = list(cfg[args.seeds])[:1] if args.quick else list(cfg[args.seeds])
         reports = []
         for seed in seeds:
             seq, out, track_ms = _prepare(cache, name, cfg, seed)

@@ -188,19 +188,27 @@ class PostureClassifier:
     def decide(self, nll, fit, current: str | None = None) -> tuple[str, float]:
         """The raw label and its score from :meth:`scores`, with hysteresis toward
         ``current`` (the filtered label shown now)."""
+        raw, score, _ = self.decide_both(nll, fit, current)
+        return raw, score
+
+    def decide_both(self, nll, fit, current: str | None = None) -> tuple[str, float, str]:
+        """``(raw, score, best)``: :meth:`decide`'s label and score, and the label
+        the frame gives without the hysteresis (``raw`` unless the hysteresis
+        keeps ``current``)."""
         if not np.isfinite(nll[0]):
-            return UNKNOWN, 0.0
+            return UNKNOWN, 0.0, UNKNOWN
         b, second = _best_two(nll, self.static_idx)
+        if fit[b] < self.min_score or self._zmax[b] > self.max_z or (
+                second >= 0 and nll[second] - nll[b] < self.margin):
+            best, score = UNKNOWN, 0.0
+        else:
+            best, score = self.names[b], float(fit[b])
         if current is not None and current in self.index:
             c = self.index[current]
             if (self.static[c] and nll[c] - nll[b] <= self.hysteresis
                     and fit[c] >= 0.5 * self.min_score):
-                return current, float(fit[c])
-        if fit[b] < self.min_score or self._zmax[b] > self.max_z:
-            return UNKNOWN, 0.0
-        if second >= 0 and nll[second] - nll[b] < self.margin:
-            return UNKNOWN, 0.0
-        return self.names[b], float(fit[b])
+                return current, float(fit[c]), best
+        return best, score, best
 
     def classify(self, joints) -> tuple[str, float]:
         """The label and score of one hand, without any temporal filter."""
@@ -210,6 +218,13 @@ class PostureClassifier:
 
 class TemporalFilter:
     """Minimum duration: a new label must win ``min_frames`` frames in a row.
+
+    A label (a posture or ``unknown``) replaces the one shown after it was the
+    frame's own winner ``min_frames`` frames in a row, the last of them also
+    with the hysteresis toward the label shown (``best``: the winner without
+    hysteresis, ``raw``: with it). So the frames in which the label shown is
+    only kept by the hysteresis count toward the new one's duration, and the
+    hysteresis and the minimum duration do not add up to a longer delay.
 
     Parameters
     ----------
@@ -222,15 +237,17 @@ class TemporalFilter:
         self.current = UNKNOWN
         self._cand, self._count = None, 0
 
-    def update(self, raw: str) -> str:
-        """The filtered label after this frame's ``raw`` label."""
-        if raw == self.current:
+    def update(self, raw: str, best: str | None = None) -> str:
+        """The filtered label after this frame's ``raw`` label (with hysteresis
+        toward the label shown) and ``best`` (without; default ``raw``)."""
+        best = raw if best is None else best
+        if best == self.current:
             self._cand, self._count = None, 0
-        elif raw == self._cand:
+        elif best == self._cand:
             self._count += 1
         else:
-            self._cand, self._count = raw, 1
-        if self._cand is not None and self._count >= self.min_frames:
+            self._cand, self._count = best, 1
+        if raw == self._cand and self._count >= self.min_frames:
             self.current, self._cand, self._count = self._cand, None, 0
         return self.current
 
@@ -283,8 +300,8 @@ class GestureRecognizer:
         x = c.features(X)
         nll, fit = c.scores(x)
         cur = self.filter.current if self.filter.current != UNKNOWN else None
-        raw, rs = c.decide(nll, fit, cur)
-        lab = self.filter.update(raw)
+        raw, rs, best = c.decide_both(nll, fit, cur)
+        lab = self.filter.update(raw, best)
         score = 0.0 if lab == UNKNOWN or not np.isfinite(fit).all() else \
             float(fit[c.index[lab]])
         out = FrameLabel(f, lab, score, raw, rs)
