@@ -133,3 +133,35 @@ def test_points_behind_the_region_are_matched_but_not_kept(frame):
     na = np.sort(depth(a[depth(a) < far - 5]))
     nb = np.sort(depth(b[depth(b) < far - 5]))
     np.testing.assert_array_equal(na, nb)
+
+
+def test_the_whole_window_gives_the_whole_image_s_cloud(frame):
+    from handtrack.stereo.roi import whole_window
+
+    left, right, pair, raws, ball = frame
+    full, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair)
+    w = whole_window(pair, "sgbm", (250.0, 1000.0))
+    win, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w)
+    # the same matcher on the same pixels (the right image pre-shifted by the band's
+    # start): the same points but for a few along the left border
+    assert abs(len(win) - len(full)) < 0.02 * len(full)
+    d = np.array([np.min(np.linalg.norm(full - p, axis=1)) for p in win[::20]])
+    assert np.mean(d < 0.05) > 0.97
+    # every second row: half of them, on the rows of the full image's
+    w2 = whole_window(pair, "sgbm", (250.0, 1000.0), row_step=2)
+    half, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w2)
+    assert 0.40 * len(full) < len(half) < 0.55 * len(full)
+
+
+def test_a_window_at_the_image_s_left_edge_keeps_its_first_columns(frame):
+    from handtrack.stereo.roi import sgbm_pad
+
+    left, right, pair, raws, ball = frame
+    # a region at the left edge: its kept columns start before num_disp
+    X = np.array([[-185.0, 0.0, 420.0]])
+    w = pair_window(pair, X, [30.0], "sgbm")
+    assert w is not None and w.rect[0] == 0 and w.keep_x0 < w.num_disp
+    assert sgbm_pad(w) >= w.num_disp
+    P, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w)
+    xl = rectify_points(pair, project(left, P), "left")
+    assert np.sum(xl[:, 0] < w.num_disp) > 100      # matched there (the wall), not dropped

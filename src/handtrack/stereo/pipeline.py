@@ -20,7 +20,7 @@ from handtrack.errors import InputError
 from handtrack.imaging.bayer import demosaic, remap_bayer
 from handtrack.stereo.disparity import compute_disparity
 from handtrack.stereo.rectify import RectifiedPair, cached_rectify_pair
-from handtrack.stereo.roi import SGBM_RUNUP, PairWindow, crop_maps, crop_raw
+from handtrack.stereo.roi import PairWindow, crop_maps, crop_raw, sgbm_pad
 from handtrack.stereo.triangulate import disparity_to_cloud
 
 __all__ = [
@@ -271,7 +271,7 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
     if roi is not None and method == "sgbm":
         # the window's first columns serve the search only: a few replicated columns
         # before them start SGBM's paths (roi.SGBM_RUNUP)
-        opts.setdefault("pad", min(roi.num_disp, SGBM_RUNUP))
+        opts.setdefault("pad", sgbm_pad(roi))
     disp = compute_disparity(left_grey, right_grey, int(min_disp), int(num_disp), method=method,
                              **opts)
     t1 = time.perf_counter()
@@ -282,6 +282,9 @@ def pair_to_cloud(raw_left: np.ndarray, raw_right: np.ndarray, cam_left: Camera,
         # only the region's columns, and no match at the band's near end (roi.PairWindow)
         keep[:, :max(roi.keep_x0 - roi.rect[0], 0)] = False
         keep &= ~(disp >= roi.num_disp - 1)
+        # a match left of the right image is the crop's replicated border's, not the scene's
+        cols = np.arange(roi.rect[0], roi.rect[2], dtype=np.float32)[None, :]
+        keep &= disp + roi.shift <= cols
         if roi.min_disp_kept > 0:
             keep &= disp >= roi.min_disp_kept - roi.shift
     if mask is not None:

@@ -53,18 +53,18 @@ import numpy as np
 
 from handtrack.stereo.rectify import RectifiedPair
 
-__all__ = ["PairWindow", "pair_window", "crop_maps", "crop_raw", "DEMOSAIC_MARGIN",
-           "SGBM_RUNUP"]
+__all__ = ["PairWindow", "pair_window", "whole_window", "sgbm_pad", "crop_maps", "crop_raw",
+           "DEMOSAIC_MARGIN", "SGBM_RUNUP"]
 
 #: Raw pixels kept around what the maps read, so that demosaicing the crop
 #: gives the full image's colours there (the widest method, ``anisotropic_hq``,
 #: reads 5 pixels around a site; a test checks the equality).
 DEMOSAIC_MARGIN = 6
 
-#: Columns of padding SGBM gets left of a window, at most (OpenCV matches no
+#: Columns SGBM matches before a window's kept columns (OpenCV matches no
 #: column before ``num_disp``; a window's first ``num_disp`` columns serve the
-#: search only, but the matcher's paths need a run-up before the region: the
-#: padding makes OpenCV match them too). Measured from the same states on the
+#: search only, but the matcher's paths need a run-up before the region:
+#: :func:`sgbm_pad` pads the window so that OpenCV matches this many). Measured from the same states on the
 #: 8-sequence stereo harness, 2 rows in 1 (joint error): padding the whole
 #: ``num_disp`` (117-144 columns) 4.75 mm, 64 columns 4.73 mm, 16 columns 5.22
 #: mm; without a row step, all 4.60 mm, 16 columns 5.32 mm.
@@ -244,6 +244,43 @@ def pair_window(pair: RectifiedPair, centres, radii, method: str = "sgbm",
     return PairWindow(rect=(x0, y0, x1, y1), shift=lo, num_disp=num, keep_x0=keep_x0,
                       raw_left=raw_l, raw_right=raw_r, row_step=int(row_step),
                       min_disp_kept=max(behind, 0.0))
+
+
+def whole_window(pair: RectifiedPair, method: str = "sgbm",
+                 depth_range_mm: tuple[float, float] = (250.0, 1000.0),
+                 row_step: int = 1) -> PairWindow:
+    """The whole rectified pair as a window: every column kept, the whole depth range.
+
+    The window path on the whole images (:func:`handtrack.stereo.pipeline.pair_to_cloud`
+    with it as ``roi``), for its ``row_step``: the tracking-driven loop's whole views
+    (the first frame, a lost hand) matched on the region's rows only.
+    """
+    W, H = pair.size
+    fb = pair.focal_px * pair.baseline_mm
+    near, far = (float(v) for v in depth_range_mm)
+    if not 0 < near < far:
+        raise ValueError(f"depth range must be 0 < near < far, got {depth_range_mm}")
+    lo = max(int(np.floor(fb / far)) - 1, 0)
+    num = int(np.ceil(fb / near)) + 2 - lo
+    if method == "sgbm":
+        num = -(-num // 16) * 16
+    wl, hl = pair.cam_left.image_size
+    wr, hr = pair.cam_right.image_size
+    return PairWindow(rect=(0, 0, W, H), shift=lo, num_disp=num, keep_x0=0,
+                      raw_left=(0, 0, wl, hl), raw_right=(0, 0, wr, hr),
+                      row_step=int(row_step))
+
+
+def sgbm_pad(window: PairWindow, runup: int = SGBM_RUNUP) -> int:
+    """Columns of padding SGBM needs left of a window's crops.
+
+    OpenCV matches no column before ``num_disp``; padded by the returned
+    count, it matches ``runup`` columns before the window's first kept one
+    (every column of a window at the image's left edge, whose kept columns
+    start before ``num_disp``).
+    """
+    kept = window.keep_x0 - window.rect[0]
+    return max(int(runup) + window.num_disp - kept, 0)
 
 
 def crop_raw(raw: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:

@@ -27,7 +27,7 @@ from handtrack.errors import InputError
 from handtrack.io.png import read_png
 from handtrack.stereo.pipeline import ColourFilter, pair_to_cloud
 from handtrack.stereo.rectify import cached_rectify_pair
-from handtrack.stereo.roi import PairWindow, pair_window
+from handtrack.stereo.roi import PairWindow, pair_window, whole_window
 from handtrack.stereo.triangulate import merge_clouds
 
 #: The stages of a frame's reconstruction, as :meth:`SequenceReconstructor.reconstruct`
@@ -230,8 +230,11 @@ class SequenceReconstructor:
         clouds = []
         step = int(row_step) if row_step is not None else \
             (self.region_row_step if region is not None else 1)
-        for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws,
-                                               self.windows(region, step), strict=True):
+        windows = self.windows(region, step)
+        if step > 1:  # a pair's whole view is matched on those rows only, too
+            windows = [whole_window(pair, self.method, self.depth_range_mm, step)
+                       if w is None else w for w, (_, _, pair, _) in zip(windows, self.pairs)]
+        for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws, windows, strict=True):
             if raw is None:
                 continue
             clouds.append(pair_to_cloud(
