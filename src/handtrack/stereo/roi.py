@@ -64,8 +64,9 @@ DEMOSAIC_MARGIN = 6
 #: Columns SGBM matches before a window's kept columns (OpenCV matches no
 #: column before ``num_disp``; a window's first ``num_disp`` columns serve the
 #: search only, but the matcher's paths need a run-up before the region:
-#: :func:`sgbm_pad` pads the window so that OpenCV matches this many). Measured from the same states on the
-#: 8-sequence stereo harness, 2 rows in 1 (joint error): padding the whole
+#: :func:`sgbm_pad` pads the window so that OpenCV matches this many).
+#: Measured from the same states on the 8-sequence stereo harness, 2 rows in 1
+#: (joint error): padding the whole
 #: ``num_disp`` (117-144 columns) 4.75 mm, 64 columns 4.73 mm, 16 columns 5.22
 #: mm; without a row step, all 4.60 mm, 16 columns 5.32 mm.
 SGBM_RUNUP = 64

@@ -232,8 +232,8 @@ class SequenceReconstructor:
             (self.region_row_step if region is not None else 1)
         windows = self.windows(region, step)
         if step > 1:  # a pair's whole view is matched on those rows only, too
-            windows = [whole_window(pair, self.method, self.depth_range_mm, step)
-                       if w is None else w for w, (_, _, pair, _) in zip(windows, self.pairs)]
+            windows = [whole_window(p[2], self.method, self.depth_range_mm, step)
+                       if w is None else w for w, p in zip(windows, self.pairs, strict=True)]
         for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws, windows, strict=True):
             if raw is None:
                 continue
