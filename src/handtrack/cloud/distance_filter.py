@@ -23,7 +23,7 @@ __all__ = ["within_distance"]
 _MAX_CELLS = 1 << 22
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _grid_within(points, samples, origin, h, dims, d2max):
     nx, ny, nz = dims[0], dims[1], dims[2]
     m = samples.shape[0]

@@ -32,7 +32,7 @@ __all__ = ["NearestGrid", "nearest_kernel"]
 _MAX_CELLS = 1 << 26
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, nogil=True)
 def _bounds(points):
     """Lowest and highest coordinates (3,), (3,), and whether all are finite."""
     x0 = y0 = z0 = np.inf
@@ -52,7 +52,7 @@ def _bounds(points):
     return np.array([x0, y0, z0]), np.array([x1, y1, z1]), bad == 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _build(points, lo, h, dims):
     """Counting sort of the points by cell: start (ncell + 1,), sorted xyz, order."""
     n = points.shape[0]
@@ -85,7 +85,7 @@ def _build(points, lo, h, dims):
     return start, sorted_xyz, order, occupied
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan(start, P, c, px, py, pz, best, bi):
     """Closer points of cell ``c`` than ``best`` (squared): the new (best, index)."""
     for k in range(start[c], start[c + 1]):
@@ -99,7 +99,7 @@ def _scan(start, P, c, px, py, pz, best, bi):
     return best, bi
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _query(X, start, P, order, occupied, lo, h, dims, max_d2, d_out, i_out):
     """Nearest of the sorted points ``P`` to each ``X``: distance, index in the cloud."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -200,7 +200,7 @@ def _query(X, start, P, order, occupied, lo, h, dims, max_d2, d_out, i_out):
             i_out[q] = order[bi]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _directions(X, points, idx, d, out):
     """Unit vectors from each query's nearest point to it (0 where they coincide)."""
     for q in range(X.shape[0]):
@@ -216,7 +216,7 @@ def _directions(X, points, idx, d, out):
         out[q, 2] = (X[q, 2] - points[i, 2]) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cell_edge(lo, hi, n, cells_per_point):
     """The cell edge giving at most about ``cells_per_point * n`` cells over the box."""
     ext = hi - lo
@@ -336,7 +336,7 @@ class NearestGrid:
         return d, g
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_kernel(X, grid, d_out, i_out, g_out):
     """Compiled queries of a :class:`NearestGrid` (``grid = NearestGrid.arrays``).
 

@@ -17,7 +17,7 @@ from numba import njit
 __all__ = ["voxel_subsample", "voxel_count"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _keep_per_voxel(points, order, origin, inv_voxel, per_voxel, mark):
     """Keep the first ``per_voxel`` points (in ``order``) of each voxel.
 

@@ -90,7 +90,7 @@ class LMResult:
         return STATUS_MESSAGES[self.status]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cholesky_solve(M, b):
     """``M^-1 b`` for a symmetric positive definite ``M`` (n, n); ``ok`` False if it is not.
 
@@ -126,7 +126,7 @@ def _cholesky_solve(M, b):
     return x, True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _damped_free(H, g, lam, diag_floor, free):
     """``(H + lam D) delta = -g`` over the ``free`` coordinates, by Cholesky.
 
@@ -154,7 +154,7 @@ def _damped_free(H, g, lam, diag_floor, free):
     return delta, ok
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _blocked(x_new, x, delta):
     """Coordinates the projection stopped dead (a step asked, none taken), and whether any."""
     n = x.shape[0]
@@ -167,7 +167,7 @@ def _blocked(x_new, x, delta):
     return out, anyb
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _step_small(x_new, x, xtol):
     """``|x_new - x| < xtol (xtol + |x|)``, and the step."""
     n = x.shape[0]
@@ -181,7 +181,7 @@ def _step_small(x_new, x, xtol):
     return step, s2 < (xtol * (xtol + np.sqrt(x2))) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _decrease(H, g, step):
     """Decrease of the quadratic model along ``step``: ``-(g . s + s . H s / 2)``."""
     n = g.shape[0]
