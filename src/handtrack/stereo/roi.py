@@ -50,6 +50,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from handtrack.stereo.rectify import RectifiedPair
 
@@ -138,21 +139,34 @@ def _extent(c, z, r, f, centre):
     return float(lo.min()), float(hi.max())
 
 
+@njit(cache=True, nogil=True)
+def _map_extent(fixed_xy, w, h):
+    """(min u, min v, max u, max v) of the map positions that read the image
+    (within 2 pixels of it); max u < min u when none does."""
+    umin, vmin, umax, vmax = w + 2, h + 2, -3, -3
+    for i in range(fixed_xy.shape[0]):
+        for j in range(fixed_xy.shape[1]):
+            u = fixed_xy[i, j, 0]
+            v = fixed_xy[i, j, 1]
+            if u > -2 and u < w + 1 and v > -2 and v < h + 1:
+                umin = min(umin, u)
+                umax = max(umax, u)
+                vmin = min(vmin, v)
+                vmax = max(vmax, v)
+    return umin, vmin, umax, vmax
+
+
 def _raw_box(fixed_xy: np.ndarray, size: tuple[int, int], margin: int):
     """Raw rectangle (x0, y0, x1, y1) that a window of fixed-point maps reads."""
     w, h = size
-    u = fixed_xy[..., 0]
-    v = fixed_xy[..., 1]
-    inside = (u > -2) & (u < w + 1) & (v > -2) & (v < h + 1)
-    if not inside.any():
+    umin, vmin, umax, vmax = _map_extent(fixed_xy, int(w), int(h))
+    if umax < umin:
         return None
-    uu = u[inside]
-    vv = v[inside]
     # bilinear sampling reads (floor u, floor u + 1)
-    x0 = max(int(uu.min()) - margin, 0) & ~1
-    y0 = max(int(vv.min()) - margin, 0) & ~1
-    x1 = min(int(uu.max()) + 2 + margin, w)
-    y1 = min(int(vv.max()) + 2 + margin, h)
+    x0 = max(int(umin) - margin, 0) & ~1
+    y0 = max(int(vmin) - margin, 0) & ~1
+    x1 = min(int(umax) + 2 + margin, w)
+    y1 = min(int(vmax) + 2 + margin, h)
     if x1 - x0 < 2 or y1 - y0 < 2:
         return None
     return x0, y0, x1, y1
@@ -235,9 +249,10 @@ def pair_window(pair: RectifiedPair, centres, radii, method: str = "sgbm",
     x0 = max(x0 - num - half, 0)
     if (x1 - x0) * (y1 - y0) > max_fraction * W * H:
         return None
-    raw_l = _raw_box(pair.fixed_left[0][y0:y1, x0:x1], cam.image_size, margin_px)
+    st = int(row_step)  # only the rows the window resamples
+    raw_l = _raw_box(pair.fixed_left[0][y0:y1:st, x0:x1], cam.image_size, margin_px)
     xr0, xr1 = max(x0 - lo, 0), max(x1 - lo, 1)
-    raw_r = _raw_box(pair.fixed_right[0][y0:y1, xr0:xr1], pair.cam_right.image_size,
+    raw_r = _raw_box(pair.fixed_right[0][y0:y1:st, xr0:xr1], pair.cam_right.image_size,
                      margin_px)
     if raw_l is None or raw_r is None:
         return None
