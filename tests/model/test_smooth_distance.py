@@ -118,3 +118,23 @@ def test_parallel_kernel_gives_the_same_numbers(kind):
     np.testing.assert_array_equal(dp, d)
     np.testing.assert_array_equal(gp, g)
     np.testing.assert_array_equal(Jp, J)
+
+
+@pytest.mark.parametrize("kind", DISTANCES)
+def test_points_at_and_near_an_ellipsoid_centre_stay_finite(kind):
+    # the fast kernel clamps its denominators (a max with a constant, so that the
+    # loops vectorise); at and within a micrometre of a centre the values stay finite
+    # and agree with the reference kernel
+    model = HandModel.full(default_hand(), palm_ellipsoids=3)
+    model.distance_name = kind
+    a = model.zero_pose(translation=(0, 0, 400))
+    C = model.ellipsoids(a)[0]
+    X = np.vstack([C, C + 1e-9, C + np.array([1e-4, -2e-4, 3e-4])])
+    d, g, J = model.distance_and_jacobian(X, a)
+    assert np.all(np.isfinite(d)) and np.all(np.isfinite(g)) and np.all(np.isfinite(J))
+    assert np.all(d < 0)  # inside
+    st, m = model.pose(a), model.arch
+    d0 = kernels.metaball(X, st.centers, st.world_to_local, m.ell_half, m.ell_links,
+                          m.ell_params, st.twists, m.blend, False, m.n_params,
+                          distance_kind(kind))[0]
+    np.testing.assert_allclose(d, d0, atol=1e-6)

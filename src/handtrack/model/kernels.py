@@ -876,19 +876,28 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
                 uy = py * ih1
                 uz = pz * ih2
                 q = math.sqrt(ux * ux + uy * uy + uz * uz)
-                w2 = px * px * jh0 * jh0 + py * py * jh1 * jh1 + pz * pz * jh2 * jh2
-                wn = math.sqrt(max(w2, 1e-300))
-                d = q * (q - 1.0) / wn if q >= 1e-12 else -r
+                wx = px * jh0
+                wy = py * jh1
+                wz = pz * jh2
+                wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+                # one division (d3's loop has three), by a max with a constant: numba
+                # checks a denominator it cannot prove nonzero for ZeroDivisionError,
+                # and that branch kept this loop from vectorising (it cost 0.3 ms a
+                # 5000-point evaluation). With qc = max(q, 1e-3), inv = 1 / (qc |w|):
+                # 1 / |w| = qc inv, (2 qc - 1) / (qc |w|) = (2 qc - 1) inv.
+                qc = max(q, 1e-3)
+                inv = 1.0 / max(qc * wn, 1e-15)
+                iw = qc * inv
+                d = q * (q - 1.0) * iw if q >= 1e-12 else -r
                 DE[k, t] = d
                 if mode == 0:
                     continue
                 # grad: (2q - 1) / (q |w|) w - q (q - 1) / |w|^3 (w / h^2), w = p / h^2
-                qc = max(q, 1e-3)
-                sb = (2.0 * qc - 1.0) / (qc * max(wn, 1e-12))
-                sc = -qc * (qc - 1.0) / max(wn * wn * wn, 1e-300)
-                lx = px * jh0 * (sb + sc * jh0)
-                ly = py * jh1 * (sb + sc * jh1)
-                lz = pz * jh2 * (sb + sc * jh2)
+                sb = (2.0 * qc - 1.0) * inv
+                sc = -qc * (qc - 1.0) * iw * iw * iw
+                lx = wx * (sb + sc * jh0)
+                ly = wy * (sb + sc * jh1)
+                lz = wz * (sb + sc * jh2)
                 GX[k, t] = a00 * lx + a10 * ly + a20 * lz
                 GY[k, t] = a01 * lx + a11 * ly + a21 * lz
                 GZ[k, t] = a02 * lx + a12 * ly + a22 * lz
