@@ -3,6 +3,7 @@
     python benchmarks/bench_sizing.py            # depth clouds, 6 hands, 2 motions
     python benchmarks/bench_sizing.py --quick    # 3 hands, one motion
     python benchmarks/bench_sizing.py --stereo   # also the 2-camera stereo clouds (slower)
+    python benchmarks/bench_sizing.py --family pronated   # the other hand family
 
 Each hand is the default hand changed (scaled 0.85-1.2x, longer fingers, a
 wider palm, a shorter thumb, a longer palm with shorter fingers), rendered by
@@ -80,6 +81,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hands", default=None, help="comma-separated subset of the hands")
     ap.add_argument("--motions", default=None)
     ap.add_argument("--json", default=None, help="also write the rows here")
+    ap.add_argument("--family", default="capsule",
+                    help="the synthetic hand family (capsule, pronated; comma-separated: each)")
     args = ap.parse_args(argv)
     hands = test_hands()
     if args.hands:
@@ -91,19 +94,20 @@ def main(argv=None) -> int:
     sources = ["depth"] + (["stereo"] if args.stereo else [])
     base = TrackerSettings()
     rows = []
-    print("| hand | motion | source | true hand.yaml | none (sized) | none, --no-size | "
+    families = args.family.split(",")
+    print("| hand | family | motion | source | true hand.yaml | none (sized) | none, --no-size | "
           "worst bone (sized) | scale | sizing s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for hi, (name, hand) in enumerate(hands.items()):
             truth = tmp / f"hand{hi}.yaml"
             write_hand(hand, truth)
             true_bones = bone_lengths(read_hand(truth))
-            for motion in motions:
-                seq = tmp / f"seq{hi}_{motion}"
+            for family, motion in [(f, m) for f in families for m in motions]:
+                seq = tmp / f"seq{hi}_{family}_{motion}"
                 synthesize(seq, motion, args.frames, seed=hi, images="stereo" in sources,
-                           clouds=True, hand=truth, progress=False)
+                           clouds=True, hand=truth, progress=False, family=family)
                 (seq / "hand.yaml").unlink()  # no hand.yaml: the tracker has to size it
                 for src in sources:
                     track_seq = seq
@@ -113,7 +117,7 @@ def main(argv=None) -> int:
                         from handtrack.synth.demo import _learn_skin
 
                         _learn_skin(seq, frames=(0, args.frames - 1))
-                        track_seq = tmp / f"st{hi}_{motion}"
+                        track_seq = tmp / f"st{hi}_{family}_{motion}"
                         reconstruct_sequence(seq, track_seq, method="sgbm", progress=False)
                         for f in ("hand.yaml",):
                             (track_seq / f).unlink(missing_ok=True)
@@ -124,13 +128,13 @@ def main(argv=None) -> int:
                     est = read_hand(tmp / "o_size" / "hand.yaml")
                     rel = np.abs(bone_lengths(est) / true_bones - 1.0)
                     summ = json.loads((tmp / "o_size" / "summary.json").read_text())
-                    row = dict(hand=name, motion=motion, source=src,
+                    row = dict(hand=name, family=family, motion=motion, source=src,
                                true=r_true["mean_mm"], sized=r_size["mean_mm"],
                                off=r_off["mean_mm"], worst_bone=float(rel.max()),
                                mean_bone=float(rel.mean()),
                                scale=summ.get("hand_scale"), extra_s=w_size - w_true)
                     rows.append(row)
-                    print(f"| {name} | {motion} | {src} | {row['true']:.2f} | "
+                    print(f"| {name} | {family} | {motion} | {src} | {row['true']:.2f} | "
                           f"{row['sized']:.2f} | {row['off']:.2f} | "
                           f"{100 * row['worst_bone']:.1f} % (mean {100 * row['mean_bone']:.1f}) | "
                           f"{row['scale'] if row['scale'] is None else round(row['scale'], 3)} | "

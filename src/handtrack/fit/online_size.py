@@ -65,6 +65,24 @@ class OnlineSizeSettings:
         Also estimate a length scale per digit (in the refinements).
     palm : bool
         Also estimate the palm's width and length (in the refinements).
+    proportions : bool
+        In the refinements, search the overall scale, the palm's width and one
+        length of the five digits jointly
+        (:func:`handtrack.fit.size.estimate_hand_size`'s ``proportions``);
+        ignored when ``fingers`` or ``palm`` is set.
+    proportion_evals : int
+        Most trial hands of that search.
+    proportion_length : bool
+        That search also varies the palm's length.
+    proportion_range : float
+        That search keeps each of its three numbers within
+        ``1 +- proportion_range`` of the current hand.
+    cut_mm : float or None
+        The sizing's own forearm cut (mm in front of the model's wrist) of the
+        clouds and of E2's model points; None: the tracker's. Farther than the
+        tracker's: the forearm's points that a cut at a too-large model's
+        wrist keeps pull the size up, and the wrist's region says little of
+        the size.
     scale_bounds : (float, float)
         Range of the first size's overall scale (times the input hand).
     refine_range : float
@@ -84,6 +102,11 @@ class OnlineSizeSettings:
     refine_frames: int = 4
     fingers: bool = False
     palm: bool = False
+    proportions: bool = True
+    proportion_evals: int = 60
+    proportion_range: float = 0.15
+    proportion_length: bool = False
+    cut_mm: float | None = 25.0
     scale_bounds: tuple = (0.75, 1.35)
     refine_range: float = 0.06
     rounds: int = 2
@@ -144,6 +167,10 @@ class OnlineSizer:
         self._params = (1.0, np.ones(len(DIGITS)), 1.0, 1.0)  # scale, digits, palm w, l
         self._time = 0.0
         self._fits = 0
+        self._cut = self.settings.cut_mm if self.settings.cut_mm is not None else self.cut_mm
+        st = self.settings
+        # the joint search scales each digit whole (its radii with its length)
+        self._digit_radii = bool(st.proportions and not (st.fingers or st.palm))
 
     @property
     def done(self) -> bool:
@@ -153,7 +180,7 @@ class OnlineSizer:
     @property
     def current_hand(self) -> HandMeasurements:
         s, k, w, ln = self._params
-        return proportioned_hand(self.hand, s, k, w, ln)
+        return proportioned_hand(self.hand, s, k, w, ln, digit_radii=self._digit_radii)
 
     def offer(self, points, pose, confidence: float) -> SizeEstimate | None:
         """Give the sizer one tracked frame.
@@ -200,8 +227,8 @@ class OnlineSizer:
         out = []
         for i, a in zip(idx, poses, strict=True):
             P = self._frames[i].points
-            if self.cut_mm is not None:
-                P = P[~behind_wrist(P, a, self.cut_mm)]
+            if self._cut is not None:
+                P = P[~behind_wrist(P, a, self._cut)]
             if len(P) > self.settings.n_points:
                 P = P[np.sort(self._rng.choice(len(P), self.settings.n_points,
                                                replace=False))]
@@ -222,16 +249,25 @@ class OnlineSizer:
         bounds = st.scale_bounds if first else (1.0 - st.refine_range, 1.0 + st.refine_range)
         fingers = st.fingers and not first
         palm = st.palm and not first
+        proportions = st.proportions and not (first or fingers or palm)
         e_first = None
         est = None
         n_fits = 0
         for r in range(st.rounds):
             clouds = self._clouds(idx, poses)
+            joint = proportions and r == 0
+            pr = (1.0 - st.proportion_range, 1.0 + st.proportion_range)
             est = estimate_hand_size(clouds, hand, poses, viewpoint=self.viewpoint,
                                      variant=self.variant, fingers=fingers and r == 0,
-                                     palm=palm and r == 0, scale_bounds=bounds,
+                                     palm=palm and r == 0,
+                                     scale_bounds=pr if joint else bounds,
+                                     palm_bounds=pr if joint else (0.85, 1.15),
+                                     finger_bounds=pr if joint else (0.85, 1.15),
+                                     proportions=joint,
+                                     proportion_evals=st.proportion_evals,
+                                     proportion_length=st.proportion_length,
                                      n_points=st.n_points, xtol=st.xtol,
-                                     e2_cut_mm=self.cut_mm,
+                                     e2_cut_mm=self._cut,
                                      palm_ellipsoids=self.palm_ellipsoids, seed=self.seed,
                                      distance=self.distance)
             n_fits += est.n_fits

@@ -115,7 +115,8 @@ def _finger_scales_array(finger_scales) -> np.ndarray:
     return k
 
 
-def scale_fingers(hand: HandMeasurements, finger_scales) -> HandMeasurements:
+def scale_fingers(hand: HandMeasurements, finger_scales, radii: bool = False
+                  ) -> HandMeasurements:
     """The hand with each digit's length scaled along the digit.
 
     For a finger (index, middle, ring, little) its PIP, DIP and tip move to
@@ -130,6 +131,9 @@ def scale_fingers(hand: HandMeasurements, finger_scales) -> HandMeasurements:
     finger_scales : dict of str to float, or sequence of 5 floats
         ``{'thumb': k, 'index': k, ...}`` (missing digits: 1), or five values in
         :data:`DIGITS` order.
+    radii : bool
+        Also multiply the digit's segment radii by its scale (the whole digit
+        scaled about its root, not only its length).
 
     Returns
     -------
@@ -137,20 +141,26 @@ def scale_fingers(hand: HandMeasurements, finger_scales) -> HandMeasurements:
     """
     k = _finger_scales_array(finger_scales)
     J = np.array(hand.rest_joints, dtype=float)
+    R = dict(hand.segment_radius)
     for d, kd in zip(DIGITS, k, strict=True):
         joints, _ = _CHAINS[d]
         root = J[JOINT_INDEX[f"{d}_{joints[0]}"]].copy()
         for jn in joints[1:]:
             i = JOINT_INDEX[f"{d}_{jn}"]
             J[i] = root + kd * (J[i] - root)
-    return HandMeasurements(rest_joints=J, segment_radius=dict(hand.segment_radius),
+        if radii:
+            for key in R:
+                if key.startswith(f"{d}_"):
+                    R[key] = float(R[key]) * float(kd)
+    return HandMeasurements(rest_joints=J, segment_radius=R,
                             palm_thickness=float(hand.palm_thickness), side=hand.side,
                             extra=dict(hand.extra))
 
 
-def sized_hand(hand: HandMeasurements, scale: float = 1.0, finger_scales=None) -> HandMeasurements:
+def sized_hand(hand: HandMeasurements, scale: float = 1.0, finger_scales=None,
+               digit_radii: bool = False) -> HandMeasurements:
     """:func:`scale_fingers` then :func:`scale_hand` (the two commute)."""
-    return scale_hand(scale_fingers(hand, finger_scales), scale)
+    return scale_hand(scale_fingers(hand, finger_scales, radii=digit_radii), scale)
 
 
 #: The digits' root joints, which the palm's width and length move.
@@ -195,21 +205,24 @@ def scale_palm(hand: HandMeasurements, width: float = 1.0, length: float = 1.0
 
 
 def proportioned_hand(hand: HandMeasurements, scale: float = 1.0, finger_scales=None,
-                      palm_width: float = 1.0, palm_length: float = 1.0) -> HandMeasurements:
+                      palm_width: float = 1.0, palm_length: float = 1.0,
+                      digit_radii: bool = False) -> HandMeasurements:
     """:func:`scale_palm`, then :func:`scale_fingers`, then :func:`scale_hand` (they commute).
 
     The hand's size in the eight numbers the online sizing estimates
     (:mod:`handtrack.fit.online_size`): an overall scale, a length scale per
-    digit, the palm's width and length.
+    digit, the palm's width and length. ``digit_radii``: each digit's radii
+    scale with its length (:func:`scale_fingers`'s ``radii``).
     """
     h = hand
     if palm_width != 1.0 or palm_length != 1.0:
         h = scale_palm(h, palm_width, palm_length)
-    return sized_hand(h, scale, finger_scales)
+    return sized_hand(h, scale, finger_scales, digit_radii)
 
 
 def _carry_samples(samples: SurfaceSamples, hand: HandMeasurements, scale: float,
-                   k: np.ndarray, full: bool, palm=(1.0, 1.0)) -> SurfaceSamples:
+                   k: np.ndarray, full: bool, palm=(1.0, 1.0), digit_radii: bool = False
+                   ) -> SurfaceSamples:
     """Model points of ``hand`` moved to the model of
     ``proportioned_hand(hand, scale, k, *palm)``.
 
@@ -244,6 +257,9 @@ def _carry_samples(samples: SurfaceSamples, hand: HandMeasurements, scale: float
             for jn, bn in zip(joints[:-1], bones, strict=True):
                 sel = samples.bones == BONE_NAMES.index(f"{d}_{bn}")
                 if not sel.any():
+                    continue
+                if digit_radii:  # the whole digit scaled about its root
+                    local[sel] = root + kd * (local[sel] - root)
                     continue
                 o = J[JOINT_INDEX[f"{d}_{jn}"]]
                 c = J[JOINT_INDEX[SEGMENT_CHILD[f"{d}_{jn}"]]]
@@ -343,6 +359,7 @@ class _Problem:
         self.history: list = []
         self._labels = None  # per frame: the digit (0-4) of each cloud point, -1 palm
         self.palm_wl = (1.0, 1.0)  # the palm's width and length scales of every trial
+        self.digit_radii = False  # the digits' radii scale with their lengths
 
     def fit(self, scale, k, starts, fresh_samples=False, split=False):
         """Fit every frame with the trial hand from ``starts``.
@@ -350,7 +367,7 @@ class _Problem:
         Returns the summed energy, the fitted poses and, with ``split``, the
         per-digit energies (5,).
         """
-        h = proportioned_hand(self.hand, scale, k, *self.palm_wl)
+        h = proportioned_hand(self.hand, scale, k, *self.palm_wl, digit_radii=self.digit_radii)
         var = make_variant(self.variant, h, palm_ellipsoids=self.palm)
         var.model.distance_name = self.distance
         if fresh_samples:
@@ -359,7 +376,8 @@ class _Problem:
                                       self.settings.sample_spacing_mm,
                                       self.settings.n_model_points), self.e2_cut_mm)
         else:
-            smp = _carry_samples(self.samples, self.hand, scale, k, self.full, self.palm_wl)
+            smp = _carry_samples(self.samples, self.hand, scale, k, self.full, self.palm_wl,
+                                 self.digit_radii)
         total, out, parts = 0.0, [], np.zeros(len(DIGITS))
         for f, (cloud, a0) in enumerate(zip(self.clouds, starts, strict=True)):
             res = fit_frame(var, cloud, a0, self.settings, model_samples=smp,
@@ -523,7 +541,9 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                        n_rounds: int = 2, n_grid: int = 7, xtol: float = 0.002,
                        seed: int = 0, e2_cut_mm: float | None = None,
                        palm_ellipsoids: int = 1, palm: bool = False,
-                       palm_bounds=(0.85, 1.15), distance: str = "d3") -> SizeEstimate:
+                       palm_bounds=(0.85, 1.15), distance: str = "d3",
+                       proportions: bool = False, proportion_evals: int = 45,
+                       proportion_length: bool = False) -> SizeEstimate:
     """Estimate a hand's size from a few frames' clouds and rough poses.
 
     Parameters
@@ -575,6 +595,16 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         Range searched for the palm's width and length scales.
     distance : {'d3', 'radial', 'sampson'}
         The ellipsoid distance of the models fitted (as the tracker's).
+    proportions : bool
+        Instead of the global rounds, search three numbers jointly
+        (:func:`_search_proportions`, Nelder-Mead): the global scale, the
+        palm's width and one length scale shared by the five digits, within
+        ``scale_bounds``, ``palm_bounds`` and ``finger_bounds`` (full-hand
+        variants only; ``fingers`` and ``palm`` must be off).
+    proportion_evals : int
+        Most trial hands of that search (each fits every frame).
+    proportion_length : bool
+        That search also varies the palm's length (a fourth number).
 
     Returns
     -------
@@ -626,7 +656,9 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     for i, a in enumerate(poses):
         if a.shape[0] != n_params:
             raise ValueError(f"pose {i} has {a.shape[0]} parameters, the model has {n_params}")
-    if (fingers or palm) and n_params != len(PARAM_INDEX):
+    if proportions and (fingers or palm):
+        raise ValueError("proportions replaces the fingers and palm searches: ask for one")
+    if (fingers or palm or proportions) and n_params != len(PARAM_INDEX):
         raise ValueError(f"per-finger scales need a full-hand variant (26, 21, 18), "
                          f"got {variant!r}")
     prob = _Problem(sub, hand, poses, vp, variant, s, e2_cut_mm, palm_ellipsoids, distance)
@@ -634,8 +666,14 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     ones = np.ones(len(DIGITS))
     energy_before, poses_before, _ = prob.fit(1.0, ones, prob.poses, fresh_samples=True)
     prob.poses = poses_before
-    scale = _global_rounds(prob, 1.0, ones, lo, hi, n_rounds, n_grid, xtol, narrow=0.03)
     k = ones
+    if proportions:
+        prob.digit_radii = True
+        scale, _, kd, _ = _search_proportions(prob, (lo, hi), palm_bounds, (flo, fhi), xtol,
+                                              proportion_evals, proportion_length)
+        k = np.full(len(DIGITS), kd)
+    else:
+        scale = _global_rounds(prob, 1.0, ones, lo, hi, n_rounds, n_grid, xtol, narrow=0.03)
     if fingers:
         k = _finger_rounds(prob, scale, flo, fhi, n_grid=5, n_rounds=2, shrink=0.3)
     if palm:
@@ -650,7 +688,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     energy_after, poses_after, _ = prob.fit(scale, k, prob.poses, fresh_samples=True)
     pw, pl = prob.palm_wl
     return SizeEstimate(
-        hand=proportioned_hand(hand, scale, k, pw, pl), scale=float(scale),
+        hand=proportioned_hand(hand, scale, k, pw, pl, digit_radii=proportions),
+        scale=float(scale),
         finger_scales={d: float(v) for d, v in zip(DIGITS, k, strict=True)},
         palm_width=float(pw), palm_length=float(pl),
         energy_before=float(energy_before), energy_after=float(energy_after),
@@ -658,6 +697,55 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
         time_s=time.perf_counter() - t0,
         history=prob.history,
     )
+
+
+def _search_proportions(prob, scale_bounds, palm_bounds, digit_bounds, xtol, max_evals,
+                         length=False):
+    """Nelder-Mead over ``(log s, log w, log k)`` from ``(0, 0, 0)``, from ``prob.poses``.
+
+    ``s`` the global scale (:func:`scale_hand`: lengths, radii, palm thickness), ``w`` the
+    palm's width (:func:`scale_palm`), ``k`` one length scale of all five digits
+    (:func:`scale_fingers`). Searched jointly because they trade off against each other:
+    with the global scale alone a wider palm is fitted by a larger hand (a hand 1.05x with
+    a palm 1.15x as wide was sized 1.15x, its digits 9 % too long), and a search of one
+    after the other stops at that larger hand. The palm's length is left at 1: the cloud
+    is cut a fixed distance in front of the model's wrist, so a longer palm is fitted
+    about as well as a hand moved back (measured: no minimum near the true length).
+    Trial hands outside the bounds score ``inf``. Sets ``prob.palm_wl`` and ``prob.poses``
+    to the best; returns ``(s, w, k)``.
+    """
+    from scipy.optimize import minimize
+
+    cache: dict = {}
+    starts = prob.poses
+    rows = [scale_bounds, palm_bounds, digit_bounds] + ([palm_bounds] if length is True else [])
+    bounds = np.log(np.array(rows, dtype=float))
+    n = len(rows)
+
+    def energy(x):
+        x = np.asarray(x, dtype=float)
+        key = tuple(np.round(x, 9))
+        if key in cache:
+            return cache[key][0]
+        if np.any(x < bounds[:, 0]) or np.any(x > bounds[:, 1]):
+            return np.inf
+        v = np.exp(x)
+        s, w, k = (float(c) for c in v[:3])
+        ln = float(v[3]) if length is True else k if length == "digits" else 1.0
+        prob.palm_wl = (w, ln)
+        e, poses, _ = prob.fit(s, np.full(len(DIGITS), k), starts)
+        cache[key] = (e, poses, (s, w, k, ln))
+        return e
+
+    x0 = np.clip(np.zeros(n), bounds[:, 0], bounds[:, 1])
+    simplex = np.vstack([x0, x0 + 0.05 * np.eye(n)])
+    minimize(energy, x0, method="Nelder-Mead",
+             options={"initial_simplex": simplex, "xatol": xtol, "fatol": 0.01,
+                      "maxfev": int(max_evals)})
+    e, poses, best = min(cache.values(), key=lambda v: v[0])
+    prob.palm_wl = (best[1], best[3])
+    prob.poses = poses
+    return best
 
 
 def _search_palm(prob, scale, k, lo, hi, xtol, which):
