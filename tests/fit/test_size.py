@@ -15,6 +15,7 @@ from skimage.measure import marching_cubes
 from handtrack.fit.size import (
     DIGITS,
     estimate_hand_size,
+    proportioned_hand,
     scale_fingers,
     scale_hand,
     sized_hand,
@@ -184,6 +185,34 @@ def test_carried_model_points_lie_on_the_resized_model():
     assert d_kept.mean() > 5 * d_carried.mean()
 
 
+def test_a_digit_scaled_whole_keeps_its_shape_and_its_points_stay_on_it():
+    from handtrack.fit.frame import model_surface_samples
+    from handtrack.fit.size import _carry_samples, _sampling_pose
+
+    h = default_hand()
+    k = np.array([0.9, 1.1, 1.0, 0.95, 1.12])
+    s = scale_fingers(h, k, radii=True)
+    np.testing.assert_allclose(s.rest_joints, scale_fingers(h, k).rest_joints)
+    for key, r in h.segment_radius.items():
+        assert s.segment_radius[key] == pytest.approx(r * k[DIGITS.index(key.split("_")[0])])
+    assert s.palm_thickness == h.palm_thickness
+    # the E2 model points carried to the resized model lie on its surface
+    m0 = HandModel.full(h)
+    smp = model_surface_samples(m0, _sampling_pose(m0), 3.5, 600)
+    m = HandModel.full(proportioned_hand(h, 0.92, k, 1.1, 1.0, digit_radii=True))
+    a = _sampling_pose(m)
+    base = np.abs(m0.distance(m0.attached_points(smp.local, smp.bones, a), a)).mean()
+    c = _carry_samples(smp, h, 0.92, k, True, (1.1, 1.0), digit_radii=True)
+    d_carried = np.abs(m.distance(m.attached_points(c.local, c.bones, a), a))
+    # carried only in length (the radii left): off the thicker and thinner digits
+    c_len = _carry_samples(smp, h, 0.92, k, True, (1.1, 1.0))
+    d_len = np.abs(m.distance(m.attached_points(c_len.local, c_len.bones, a), a))
+    assert d_carried.mean() < base + 0.1
+    # measured max 1.2 mm: the palm's sides, whose width follows the MCPs' radii
+    assert np.percentile(d_carried, 95) < 0.5 and d_carried.max() < 1.5
+    assert d_len.mean() > 1.5 * d_carried.mean()
+
+
 # -- the estimate ----------------------------------------------------------------------
 
 
@@ -221,6 +250,36 @@ def test_scale_and_finger_lengths_of_a_smaller_hand():
     assert est.energy_after < 0.6 * est.energy_before
 
 
+def test_proportions_of_a_hand_with_a_wider_palm():
+    # 1.05x the default hand with a palm 1.15x as wide: the global scale alone takes a
+    # larger hand, the joint search finds the palm's width and the digits' length
+    true_hand = proportioned_hand(default_hand(), 1.05, palm_width=1.15)
+    tm, poses, clouds = make_frames(true_hand)
+    start = perturbed(poses, seed=3)
+    est = estimate_hand_size(clouds, default_hand(), start, proportions=True,
+                             scale_bounds=(0.85, 1.25), palm_bounds=(0.85, 1.3))
+    glob = estimate_hand_size(clouds, default_hand(), start, scale_bounds=(0.85, 1.25))
+    k = est.finger_scales["index"]
+    assert all(v == k for v in est.finger_scales.values())  # one size for the digits
+    assert est.palm_length == 1.0
+    # measured: scale 1.053, palm width 1.151, digits 0.993 (truth 1.05, 1.15, 1)
+    assert est.scale * k == pytest.approx(1.05, rel=0.02)
+    assert est.scale * est.palm_width == pytest.approx(1.05 * 1.15, rel=0.02)
+    assert est.scale == pytest.approx(1.05, rel=0.02)
+    bones = [("index_mcp", "index_tip"), ("middle_mcp", "middle_tip"), ("thumb_cmc", "thumb_tip")]
+
+    def length(h, a, b):
+        return float(np.linalg.norm(h.joint(b) - h.joint(a)))
+
+    for a, b in bones:
+        assert length(est.hand, a, b) == pytest.approx(length(true_hand, a, b), rel=0.02)
+    # the global scale alone takes a larger hand (1.089): digits too long; joint errors
+    # measured 0.51 mm (joint search) and 2.23 mm (scale alone)
+    assert glob.scale > 1.07
+    assert (joint_error(est.hand, est.poses, tm, poses)
+            < 0.4 * joint_error(glob.hand, glob.poses, tm, poses))
+
+
 def test_bad_inputs_raise_clear_errors():
     h = default_hand()
     a = HandModel.full(h).zero_pose(translation=(0, 0, 400))
@@ -235,3 +294,5 @@ def test_bad_inputs_raise_clear_errors():
         estimate_hand_size([cloud], h, [a[:20]])
     with pytest.raises(ValueError, match="full-hand variant"):
         estimate_hand_size([cloud], h, [a[:9]], variant="9", fingers=True)
+    with pytest.raises(ValueError, match="proportions replaces"):
+        estimate_hand_size([cloud], h, [a], proportions=True, fingers=True)
