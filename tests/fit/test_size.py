@@ -252,7 +252,7 @@ def test_scale_and_finger_lengths_of_a_smaller_hand():
 
 def test_proportions_of_a_hand_with_a_wider_palm():
     # 1.05x the default hand with a palm 1.15x as wide: the global scale alone takes a
-    # larger hand, the joint search finds the palm's width and the digits' length
+    # larger hand, the joint search of scale and palm width finds both
     true_hand = proportioned_hand(default_hand(), 1.05, palm_width=1.15)
     tm, poses, clouds = make_frames(true_hand)
     start = perturbed(poses, seed=3)
@@ -260,9 +260,9 @@ def test_proportions_of_a_hand_with_a_wider_palm():
                              scale_bounds=(0.85, 1.25), palm_bounds=(0.85, 1.3))
     glob = estimate_hand_size(clouds, default_hand(), start, scale_bounds=(0.85, 1.25))
     k = est.finger_scales["index"]
-    assert all(v == k for v in est.finger_scales.values())  # one size for the digits
+    assert all(v == 1.0 for v in est.finger_scales.values())  # the digits follow the scale
     assert est.palm_length == 1.0
-    # measured: scale 1.053, palm width 1.151, digits 0.993 (truth 1.05, 1.15, 1)
+    # measured: scale 1.050, palm width 1.152 (truth 1.05, 1.15)
     assert est.scale * k == pytest.approx(1.05, rel=0.02)
     assert est.scale * est.palm_width == pytest.approx(1.05 * 1.15, rel=0.02)
     assert est.scale == pytest.approx(1.05, rel=0.02)
@@ -274,7 +274,7 @@ def test_proportions_of_a_hand_with_a_wider_palm():
     for a, b in bones:
         assert length(est.hand, a, b) == pytest.approx(length(true_hand, a, b), rel=0.02)
     # the global scale alone takes a larger hand (1.089): digits too long; joint errors
-    # measured 0.51 mm (joint search) and 2.23 mm (scale alone)
+    # measured 0.54 mm (joint search) and 2.23 mm (scale alone)
     assert glob.scale > 1.07
     assert (joint_error(est.hand, est.poses, tm, poses)
             < 0.4 * joint_error(glob.hand, glob.poses, tm, poses))

@@ -23,11 +23,17 @@ so a cloud cut at its pose keeps forearm points that pull the size up
 at its pose fitted with the current size, estimates, and repeats until the
 scale moves by less than ``xtol`` (at most ``rounds`` rounds).
 
-Per-digit lengths and the palm's proportions are off by default: on the
-synthetic capsule hands they measured worse than the overall scale alone
-(the ellipsoid model's best-fitting thumb or palm is not the capsule hand's:
-digits came out 5-15 % off even from the true poses), see
-``benchmarks/bench_sizing.py``.
+The refinements search the overall scale and the palm's width jointly
+(``proportions``): with the scale alone a hand with a wider palm was sized
+as a larger hand, its digits too long. The digits' lengths and the palm's
+length are left to the overall scale: the energy sees them weakly and with
+the shape's bias (the ellipsoid model's best fit to a capsule or a pronated
+hand is not that hand: from the true poses digits came out 3-7 % long; a
+joint search of the digits' size shrank the pronated hand's palm 17 % and
+lengthened its digits 7 %), see ``benchmarks/bench_sizing.py``. Each
+estimate's clouds are cut ``cut_mm`` (25) in front of the model's wrist,
+farther than the tracker's 10: less of the forearm and wrist, whose points
+pulled the size up.
 
 >>> sizer = OnlineSizer(default_hand(), viewpoint=(0, 0, 0))          # doctest: +SKIP
 >>> est = sizer.offer(points, pose26, confidence)   # None, or a new SizeEstimate
@@ -66,14 +72,16 @@ class OnlineSizeSettings:
     palm : bool
         Also estimate the palm's width and length (in the refinements).
     proportions : bool
-        In the refinements, search the overall scale, the palm's width and one
-        length of the five digits jointly
-        (:func:`handtrack.fit.size.estimate_hand_size`'s ``proportions``);
-        ignored when ``fingers`` or ``palm`` is set.
+        In the refinements, search the overall scale and the palm's width
+        jointly (:func:`handtrack.fit.size.estimate_hand_size`'s
+        ``proportions``); ignored when ``fingers`` or ``palm`` is set.
     proportion_evals : int
         Most trial hands of that search.
-    proportion_length : bool
-        That search also varies the palm's length.
+    proportion_length : bool or 'digits'
+        That search also varies the palm's length (measured worse: off).
+    proportion_digits : bool
+        That search also varies one size of the five digits (measured worse
+        on the pronated hands: off).
     proportion_range : float
         That search keeps each of its three numbers within
         ``1 +- proportion_range`` of the current hand.
@@ -103,9 +111,10 @@ class OnlineSizeSettings:
     fingers: bool = False
     palm: bool = False
     proportions: bool = True
-    proportion_evals: int = 60
+    proportion_evals: int = 40
     proportion_range: float = 0.15
     proportion_length: bool = False
+    proportion_digits: bool = False
     cut_mm: float | None = 25.0
     scale_bounds: tuple = (0.75, 1.35)
     refine_range: float = 0.06
@@ -266,6 +275,7 @@ class OnlineSizer:
                                      proportions=joint,
                                      proportion_evals=st.proportion_evals,
                                      proportion_length=st.proportion_length,
+                                     proportion_digits=st.proportion_digits,
                                      n_points=st.n_points, xtol=st.xtol,
                                      e2_cut_mm=self._cut,
                                      palm_ellipsoids=self.palm_ellipsoids, seed=self.seed,

@@ -543,7 +543,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                        palm_ellipsoids: int = 1, palm: bool = False,
                        palm_bounds=(0.85, 1.15), distance: str = "d3",
                        proportions: bool = False, proportion_evals: int = 45,
-                       proportion_length: bool = False) -> SizeEstimate:
+                       proportion_length: bool = False,
+                       proportion_digits: bool = False) -> SizeEstimate:
     """Estimate a hand's size from a few frames' clouds and rough poses.
 
     Parameters
@@ -596,15 +597,18 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     distance : {'d3', 'radial', 'sampson'}
         The ellipsoid distance of the models fitted (as the tracker's).
     proportions : bool
-        Instead of the global rounds, search three numbers jointly
-        (:func:`_search_proportions`, Nelder-Mead): the global scale, the
-        palm's width and one length scale shared by the five digits, within
-        ``scale_bounds``, ``palm_bounds`` and ``finger_bounds`` (full-hand
-        variants only; ``fingers`` and ``palm`` must be off).
+        Instead of the global rounds, search the global scale and the palm's
+        width jointly (:func:`_search_proportions`, Nelder-Mead) within
+        ``scale_bounds`` and ``palm_bounds`` (full-hand variants only;
+        ``fingers`` and ``palm`` must be off).
     proportion_evals : int
         Most trial hands of that search (each fits every frame).
-    proportion_length : bool
-        That search also varies the palm's length (a fourth number).
+    proportion_length : bool or 'digits'
+        That search also varies the palm's length (True), or the palm's
+        length as the digits' size ('digits').
+    proportion_digits : bool
+        That search also varies one size of the five digits (lengths and
+        radii), within ``finger_bounds``.
 
     Returns
     -------
@@ -670,7 +674,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     if proportions:
         prob.digit_radii = True
         scale, _, kd, _ = _search_proportions(prob, (lo, hi), palm_bounds, (flo, fhi), xtol,
-                                              proportion_evals, proportion_length)
+                                              proportion_evals, proportion_length,
+                                              proportion_digits)
         k = np.full(len(DIGITS), kd)
     else:
         scale = _global_rounds(prob, 1.0, ones, lo, hi, n_rounds, n_grid, xtol, narrow=0.03)
@@ -700,25 +705,29 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
 
 
 def _search_proportions(prob, scale_bounds, palm_bounds, digit_bounds, xtol, max_evals,
-                         length=False):
-    """Nelder-Mead over ``(log s, log w, log k)`` from ``(0, 0, 0)``, from ``prob.poses``.
+                         length=False, digits=True):
+    """Nelder-Mead over ``(log s, log w)`` (and ``log k``, ``log l``), from 0, from ``prob.poses``.
 
-    ``s`` the global scale (:func:`scale_hand`: lengths, radii, palm thickness), ``w`` the
-    palm's width (:func:`scale_palm`), ``k`` one length scale of all five digits
-    (:func:`scale_fingers`). Searched jointly because they trade off against each other:
-    with the global scale alone a wider palm is fitted by a larger hand (a hand 1.05x with
-    a palm 1.15x as wide was sized 1.15x, its digits 9 % too long), and a search of one
-    after the other stops at that larger hand. The palm's length is left at 1: the cloud
-    is cut a fixed distance in front of the model's wrist, so a longer palm is fitted
-    about as well as a hand moved back (measured: no minimum near the true length).
-    Trial hands outside the bounds score ``inf``. Sets ``prob.palm_wl`` and ``prob.poses``
-    to the best; returns ``(s, w, k)``.
+    ``s`` the global scale (:func:`scale_hand`: lengths, radii, palm thickness), ``w``
+    the palm's width (:func:`scale_palm`); with ``digits`` also ``k``, one size of the
+    five digits (:func:`scale_fingers` with their radii); with ``length=True`` also the
+    palm's length ``l`` (``length='digits'``: ``l = k``). Searched jointly because they
+    trade off: with the global scale alone a wider palm is fitted by a larger hand (a
+    capsule hand 1.05x with a palm 1.15x as wide was sized 1.15x, its digits 9 % too
+    long, 2.5 mm worse than its true hand.yaml), and a search of one after the other
+    stops at that larger hand. Only the width by default: the palm's length against the
+    digits' is weakly seen and biased by the shape (``k`` and ``l`` measured: the
+    synthetic pronated hand's palm sized 17 % too short and its digits 7 % too long, a
+    capsule hand's radii 16 % too thin with its lengths 2 % too long).
+    Trial hands outside the bounds score ``inf``. Sets ``prob.palm_wl`` and
+    ``prob.poses`` to the best; returns ``(s, w, k, l)``.
     """
     from scipy.optimize import minimize
 
     cache: dict = {}
     starts = prob.poses
-    rows = [scale_bounds, palm_bounds, digit_bounds] + ([palm_bounds] if length is True else [])
+    rows = [scale_bounds, palm_bounds] + ([digit_bounds] if digits else []) + (
+        [palm_bounds] if length is True else [])
     bounds = np.log(np.array(rows, dtype=float))
     n = len(rows)
 
@@ -730,8 +739,9 @@ def _search_proportions(prob, scale_bounds, palm_bounds, digit_bounds, xtol, max
         if np.any(x < bounds[:, 0]) or np.any(x > bounds[:, 1]):
             return np.inf
         v = np.exp(x)
-        s, w, k = (float(c) for c in v[:3])
-        ln = float(v[3]) if length is True else k if length == "digits" else 1.0
+        s, w = float(v[0]), float(v[1])
+        k = float(v[2]) if digits else 1.0
+        ln = float(v[-1]) if length is True else k if length == "digits" else 1.0
         prob.palm_wl = (w, ln)
         e, poses, _ = prob.fit(s, np.full(len(DIGITS), k), starts)
         cache[key] = (e, poses, (s, w, k, ln))
