@@ -100,7 +100,7 @@ def test_no_hand_yaml_tracks_within_1_5mm_of_the_true_hand(small_hand_sequence):
 def test_a_wider_palm_is_sized_in_its_proportions(tmp_path):
     # 1.05x the default hand with a palm 1.15x as wide (the synthesiser's capsules): the
     # overall scale alone took a 1.15x hand (digits 9 % too long, 2.5 mm worse than the
-    # true hand.yaml); the refinement's joint search sizes the palm and the digits apart
+    # true hand.yaml); the refinements' joint search sizes the palm's width apart
     true_hand = proportioned_hand(default_hand(), scale=1.05, palm_width=1.15)
     write_hand(true_hand, tmp_path / "true_hand.yaml")
     seq = synthesize(tmp_path / "seq", "open_close", 14, seed=2, images=False, clouds=True,
@@ -115,12 +115,13 @@ def test_a_wider_palm_is_sized_in_its_proportions(tmp_path):
     rel = bone_lengths(sized) / bone_lengths(true_hand)
     assert np.abs(rel - 1.0).max() < 0.05, rel
     # the palm's width (index to little MCP) as wide as the true one
-    width = [np.linalg.norm(h.joint("index_mcp") - h.joint("little_mcp")) for h in (sized, true_hand)]
+    width = [np.linalg.norm(h.joint("index_mcp") - h.joint("little_mcp"))
+             for h in (sized, true_hand)]
     assert width[0] == pytest.approx(width[1], rel=0.05)
-    # measured: bones within 2.2 %, scale 1.073, palm width 1.142, digits 1.0 (truth 1.05,
-    # 1.15, 1); the mean joint error 4.6 mm against 3.0 with the true hand.yaml: most of
-    # these 14 frames are tracked before the last refinement (at the 12th confident frame;
-    # over 30 frames, benchmarks/bench_sizing.py: 3.7 against 2.6)
+    # measured: bones 1.1-1.3 % long, scale 1.061, palm width 1.156 (truth 1.05, 1.15);
+    # the mean joint error 4.2 mm against 3.0 with the true hand.yaml: most of these 14
+    # frames are tracked before the last refinement (at the 12th confident frame; over 30
+    # frames, benchmarks/bench_sizing.py: 3.6 against 2.6)
     assert summary["hand_scale"] * summary["palm_scales"]["width"] == pytest.approx(
         1.05 * 1.15, rel=0.05)
     assert err["sized"] <= err["true"] + 2.0, err
