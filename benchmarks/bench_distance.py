@@ -61,8 +61,7 @@ def main(argv=None) -> int:
                              clouds=True, progress=False)
             sources = [("depth", seq)]
             if stereo:
-                from handtrack.cloud.reconstruct import reconstruct_sequence
-
+                from handtrack.pipeline.reconstruct import reconstruct_sequence
                 from handtrack.synth.demo import _learn_skin
 
                 _learn_skin(seq, frames=(0, frames - 1))

@@ -112,8 +112,7 @@ def main(argv=None) -> int:
                 for src in sources:
                     track_seq = seq
                     if src == "stereo":
-                        from handtrack.cloud.reconstruct import reconstruct_sequence
-
+                        from handtrack.pipeline.reconstruct import reconstruct_sequence
                         from handtrack.synth.demo import _learn_skin
 
                         _learn_skin(seq, frames=(0, args.frames - 1))
