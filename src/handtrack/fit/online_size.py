@@ -83,7 +83,7 @@ class OnlineSizeSettings:
         That search also varies one size of the five digits (measured worse
         on the pronated hands: off).
     proportion_range : float
-        That search keeps each of its three numbers within
+        That search keeps each of its numbers within
         ``1 +- proportion_range`` of the current hand.
     cut_mm : float or None
         The sizing's own forearm cut (mm in front of the model's wrist) of the
@@ -178,8 +178,9 @@ class OnlineSizer:
         self._fits = 0
         self._cut = self.settings.cut_mm if self.settings.cut_mm is not None else self.cut_mm
         st = self.settings
-        # the joint search scales each digit whole (its radii with its length)
-        self._digit_radii = bool(st.proportions and not (st.fingers or st.palm))
+        # the joint search's digit size scales each digit whole (radii with length)
+        self._digit_radii = bool(st.proportions and st.proportion_digits
+                                 and not (st.fingers or st.palm))
 
     @property
     def done(self) -> bool:
