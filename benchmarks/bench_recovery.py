@@ -51,7 +51,7 @@ def track(frames, hand, viewpoint, gap0, recovery_frames, blank=True):
 
 def stereo_frames(syn, tmp: Path, name: str):
     """The synthesiser's frames as 2-camera stereo clouds (reconstructed, SGBM)."""
-    from handtrack.cloud.reconstruct import reconstruct_sequence
+    from handtrack.pipeline.reconstruct import reconstruct_sequence
 
     from handtrack.cloud.ply import read_cloud
     from handtrack.synth.demo import _learn_skin

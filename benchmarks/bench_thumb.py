@@ -108,7 +108,7 @@ def _track(seq: Path, out: Path, source: str):
 
     t0 = time.perf_counter()
     if source == "stereo":
-        from handtrack.cloud.reconstruct import reconstruct_sequence
+        from handtrack.pipeline.reconstruct import reconstruct_sequence
 
         rec = seq.parent / f"{seq.name}_stereo"  # kept beside the sequence, reused
         if not (rec / "sequence.yaml").exists():

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from fit_cloud_sampler import sample_visible_cloud
+from fit_cloud_sampler import model_mesh, sample_visible_cloud, visible_faces
 from scipy.spatial import cKDTree
 
 from handtrack.fit.distance_map import DistanceMap, NearestCloudPoint, make_field
@@ -236,6 +236,43 @@ def test_visibility_keeps_the_samples_the_camera_sees(model, fist_cloud):
     assert masks["occlusion"][near].mean() > 0.85
     with pytest.raises(ValueError):
         visible_samples(model, a, smp, (0, 0, 0), "sideways")
+
+
+def test_visibility_from_a_rig_counts_what_two_cameras_see(model):
+    """With a rig's cameras a sample counts when enough of them see it.
+
+    The cloud is what a stereo pair triangulates: the surface both cameras see
+    (each camera's own depth buffer; the second camera 160 mm to the right).
+    Judged from the first camera alone, a fist's samples seen only by it count
+    too and a quarter of them lie off that cloud; judged from both, they do not.
+    """
+    a = fist_pose(model)
+    smp = model_surface_samples(model, a, spacing_mm=3.5, n_max=800)
+    c1 = np.array([160.0, 0.0, 0.0])
+    views = np.array([[0.0, 0.0, 0.0], c1])
+    # the faces each camera sees: the second one is the first looking at the hand moved by -c1
+    verts, faces = model_mesh(model, a)
+    both = visible_faces(verts, faces) & visible_faces(verts - c1, faces)
+    cloud = verts[np.unique(faces[both])]
+    X = model.attached_points(smp.local, smp.bones, a)
+    near = cKDTree(cloud).query(X)[0] < 2.5
+    one = [visible_samples(model, a, smp, v, "occlusion") for v in views]
+    two = visible_samples(model, a, smp, views, "occlusion")
+    anyv = visible_samples(model, a, smp, views, "occlusion", min_views=1)
+    np.testing.assert_array_equal(two, one[0] & one[1])   # the default: two of two
+    np.testing.assert_array_equal(anyv, one[0] | one[1])
+    # measured: 1.00 of the samples both see lie on the cloud, 0.74 of those the first sees;
+    # recall 0.77 (the first camera alone: 0.89)
+    assert near[two].mean() > 0.95
+    assert near[one[0]].mean() < 0.85
+    assert two[near].mean() > 0.7                         # what both see is still counted
+    # three cameras: a sample counts when two of them see it
+    views3 = np.vstack([views, [[0.0, -120.0, 10.0]]])
+    n_seen = sum(visible_samples(model, a, smp, v, "occlusion").astype(int) for v in views3)
+    np.testing.assert_array_equal(visible_samples(model, a, smp, views3, "occlusion"),
+                                  n_seen >= 2)
+    with pytest.raises(ValueError, match="min_views"):
+        visible_samples(model, a, smp, views, "occlusion", min_views=3)
 
 
 def test_fig17_e2_catches_a_finger_in_empty_space(model):

@@ -301,8 +301,8 @@ def _visible(X, bones, Rb, normals, V, C, A, H, tol, occlusion):
 
 
 def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str = "occlusion",
-                    tol_mm: float = 2.0) -> np.ndarray:
-    """Which model samples a camera at ``viewpoint`` could see.
+                    tol_mm: float = 2.0, min_views: int | None = None) -> np.ndarray:
+    """Which model samples a camera at ``viewpoint`` (or a rig of them) could see.
 
     Parameters
     ----------
@@ -310,8 +310,10 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     state : PoseState or array_like
         The pose.
     samples : SurfaceSamples
-    viewpoint : array_like, shape (3,)
-        The camera centre (mm, world).
+    viewpoint : array_like, shape (3,) or (V, 3)
+        The camera centre (mm, world), or the centres of a rig's ``V``
+        cameras: a sample then counts when at least ``min_views`` of them see
+        it (a stereo cloud holds only what two cameras saw).
     mode : {'none', 'normal', 'occlusion'}
         ``'none'``: all; ``'normal'``: those whose outward normal faces the
         viewpoint (``n . (V - X) > 0``); ``'occlusion'``: of those, the ones
@@ -320,6 +322,9 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     tol_mm : float
         Slack of the occlusion test along the ray (mm): the blend makes the
         surface bulge a little past the ellipsoids.
+    min_views : int or None
+        With several viewpoints, how many must see a sample (None: two, or
+        the one: a point is triangulated from two views; 1: any).
 
     Returns
     -------
@@ -332,12 +337,24 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     if mode not in ("normal", "occlusion"):
         raise ValueError(f"unknown visibility mode {mode!r}: expected 'none', 'normal' or "
                          "'occlusion'")
+    V = np.asarray(viewpoint, dtype=np.float64)
+    if V.ndim == 1:
+        V = V.reshape(1, 3)
+    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] == 0:
+        raise ValueError(f"viewpoint must have shape (3,) or (V, 3), got {V.shape}")
+    need = min(2, V.shape[0]) if min_views is None else int(min_views)
+    if not 1 <= need <= V.shape[0]:
+        raise ValueError(f"min_views must be in [1, {V.shape[0]}], got {min_views}")
     st = model.pose(state)
     X = model.attached_points(local, bones, st)
-    V = np.asarray(viewpoint, dtype=np.float64).reshape(3)
-    return _visible(X, np.ascontiguousarray(bones, dtype=np.int64), st.Rb,
-                    np.ascontiguousarray(normals, dtype=np.float64), V, st.centers,
-                    st.world_to_local, model.arch.ell_half, float(tol_mm), mode == "occlusion")
+    b = np.ascontiguousarray(bones, dtype=np.int64)
+    n = np.ascontiguousarray(normals, dtype=np.float64)
+    count = np.zeros(M, dtype=np.int64)
+    for v in V:
+        count += _visible(X, b, st.Rb, n, np.ascontiguousarray(v), st.centers,
+                          st.world_to_local, model.arch.ell_half, float(tol_mm),
+                          mode == "occlusion")
+    return count >= need
 
 
 class Objective:

@@ -131,6 +131,11 @@ class FitSettings:
         See ``visibility_passes`` (a fraction of the model points).
     viewpoint : tuple of 3 float
         The camera centre (world, mm), used when ``fit_frame`` gets none.
+    min_views : int or None
+        When the viewpoint is a rig of several cameras (shape (V, 3)), a
+        model point counts in E2 when at least this many of them see it
+        (None: two, as a stereo cloud holds only what two cameras saw; see
+        :func:`~handtrack.fit.energy.visible_samples`).
     rigid_iter : int
         Before the full fit, up to this many LM steps on the global pose
         alone (the free parameters that move the hand frame): aligning the
@@ -161,6 +166,7 @@ class FitSettings:
     visibility_passes: int = 2
     visibility_change: float = 0.02
     viewpoint: tuple = (0.0, 0.0, 0.0)
+    min_views: int | None = None
     rigid_iter: int = 0
     rigid_ftol: float = 1e-2
     damping0: float = 1e-3
@@ -317,7 +323,8 @@ def build_objective(model, points, start_params, settings: FitSettings,
             samples = model_surface_samples(model, start_params, s.sample_spacing_mm,
                                             s.n_model_points)
         fld = make_field(pts, s.e2_mode, voxel_mm=s.voxel_mm, margin_mm=s.map_margin_mm)
-        mask = visible_samples(model, start_params, samples, viewpoint, s.visibility)
+        mask = visible_samples(model, start_params, samples, viewpoint, s.visibility,
+                               min_views=s.min_views)
         terms.append(ModelToCloud(samples, fld, mask=mask, robust_mm=robust))
         weights.append(1.0 - s.K)
     for term, w in extra_terms:  # more terms (a temporal prior, ...) beside E1 and E2
@@ -344,8 +351,9 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
     model_samples : SurfaceSamples, optional
         E2's model points; built at the start pose when None (slow: build once
         per sequence with :func:`model_surface_samples` and pass them).
-    viewpoint : array_like, shape (3,), optional
-        Camera centre for E2's visibility; ``settings.viewpoint`` when None.
+    viewpoint : array_like, shape (3,) or (V, 3), optional
+        Camera centre for E2's visibility, or a rig's camera centres;
+        ``settings.viewpoint`` when None.
     extra_terms : sequence of (term, weight)
         More energy terms (each with ``name``, ``__len__`` and ``residuals``
         like E1's), e.g. :class:`handtrack.fit.prior.TemporalPrior`.
@@ -431,7 +439,8 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             if e2 is None or s.visibility == "none":
                 break
             # the counted model points were chosen at the start pose: choose again at the result
-            new = visible_samples(model, variant.to_full(x0), e2.samples, vp, s.visibility)
+            new = visible_samples(model, variant.to_full(x0), e2.samples, vp, s.visibility,
+                                  min_views=s.min_views)
             if np.count_nonzero(new != mask) <= s.visibility_change * mask.size:
                 break
             mask = new

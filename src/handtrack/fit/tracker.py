@@ -88,6 +88,13 @@ class TrackerSettings:
         Weight of the temporal prior (:class:`handtrack.fit.prior.TemporalPrior`)
         pulling each frame's pose toward its prediction, beside E1 and E2
         (0: none).
+    recheck_above : float or None
+        When the fit from the constant-velocity prediction ends with an
+        energy above this many times the median energy of the last frames,
+        the frame is fitted again from the previous pose itself and the fit of
+        lower energy is kept (both fit the same points): a prediction that
+        overshoots (a hand closing fast, then stopping) starts in a wrong
+        basin (None: never).
     escape : bool
         Relaunch poor fits from shifted-finger poses (report Fig. 18).
     escape_below : float
@@ -154,6 +161,7 @@ class TrackerSettings:
     max_points: int = 10000
     predict: bool = True
     smoothing: float = 0.0
+    recheck_above: float | None = 1.3
     escape: bool = True
     escape_below: float = 0.9
     escape_relative: float = 0.9
@@ -265,6 +273,12 @@ class Tracker:
     skin : skin model, optional
         For the initialisation's colour filter (see
         :func:`handtrack.fit.init.segment_hand`).
+    viewpoints : array_like, shape (V, 3), optional
+        The centres of every camera whose images made the clouds (a stereo
+        rig's, world mm): E2 and the confidence then count the model points
+        that enough of them see (``settings.fit.min_views``; two by default:
+        a stereo cloud holds only what two cameras saw).
+        None: ``viewpoint`` alone.
 
     Examples
     --------
@@ -275,10 +289,13 @@ class Tracker:
     """
 
     def __init__(self, hand: HandMeasurements, settings: TrackerSettings | None = None,
-                 viewpoint=(0.0, 0.0, 0.0), skin=None):
+                 viewpoint=(0.0, 0.0, 0.0), skin=None, viewpoints=None):
         self.hand = hand
         self.settings = settings or TrackerSettings()
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
+        # where visibility is judged from: the rig's cameras, else the one viewpoint
+        self.views = (self.viewpoint if viewpoints is None
+                      else np.asarray(viewpoints, dtype=float).reshape(-1, 3))
         self.skin = skin
         self._build(hand)
         self.size_estimate = None     # the latest SizeEstimate once sized
@@ -293,6 +310,7 @@ class Tracker:
         self._prev2 = None
         self._lost = True
         self._recent = []             # confidences of the last frames
+        self._recent_energy = []      # energies of the last tracked frames
         self._init_points = np.zeros((0, 3))  # the hand the last initialisation found
         self._kept = None             # points the d_max filter kept in the last frame
 
@@ -357,7 +375,8 @@ class Tracker:
         tol = self.settings.inlier_mm
         d = model.distance(points, params)
         inliers = float(np.mean(np.abs(d) < tol))
-        vis = visible_samples(model, params, samples, self.viewpoint, "normal")
+        vis = visible_samples(model, params, samples, self.views, "normal",
+                              min_views=self.fit_settings.min_views)
         X = model.attached_points(samples.local, samples.bones, params)[vis]
         if len(X) == 0:
             return 0.0
@@ -381,7 +400,7 @@ class Tracker:
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
         return fit_frame(variant, points, start, fs, model_samples=samples,
-                         viewpoint=self.viewpoint, extra_terms=extra_terms)
+                         viewpoint=self.views, extra_terms=extra_terms)
 
     def start_from(self, params) -> None:
         """Track on from a known pose (a manual first frame, as in the report).
@@ -573,6 +592,15 @@ class Tracker:
             prior = ((TemporalPrior(start), s.smoothing),)
         res = self._fit(self.variant, P, start, self._samples, extra_terms=prior)
         n_iter += res.iterations
+        if (s.recheck_above is not None and status == "tracked" and start is not self._prev
+                and len(self._recent_energy) >= 3
+                and res.energy > s.recheck_above * float(np.median(self._recent_energy))):
+            r2 = self._fit(self.variant, P, self._prev, self._samples, extra_terms=prior)
+            n_iter += r2.iterations
+            if r2.energy < res.energy:
+                res = r2
+        if status == "tracked":
+            self._recent_energy = (self._recent_energy + [res.energy])[-15:]
         conf = self.confidence(model, res.params_full, P, self._samples)
         if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
             for direction in (+1, -1):

@@ -124,7 +124,7 @@ def reconstruct_sequence(seq_path, out, method: str = "sgbm", depth_range_mm=(25
     """
     from handtrack.io.sequence import read_sequence
     from handtrack.pipeline.sinks import CloudWriter
-    from handtrack.pipeline.sources import SequenceSource
+    from handtrack.pipeline.sources import SequenceSource, stereo_views
 
     seq = read_sequence(seq_path)
     if not seq.has_images:
@@ -149,7 +149,9 @@ def reconstruct_sequence(seq_path, out, method: str = "sgbm", depth_range_mm=(25
     cam0 = next(iter(seq.cameras.values()))
     write_sequence({"fps": seq.fps, "frames": seq.frames, "side": seq.side,
                     "viewpoint": Viewpoint(cam0.center, cam0.R[2]),
-                    "extra": {"reconstructed_from": str(seq.path), "stereo_method": method}},
+                    "extra": {"reconstructed_from": str(seq.path), "stereo_method": method,
+                              "stereo_views": stereo_views(seq.cameras, seq.stereo_pairs)
+                              .tolist()}},
                    out)
     return {"frames": seq.frames, "frames_written": len(clouds.counts),
             "median_points": float(np.median(clouds.counts)) if clouds.counts else 0.0,

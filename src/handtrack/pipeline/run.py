@@ -228,7 +228,8 @@ class Tracking:
         self.frames_in_region = 0
         vp = viewpoint if viewpoint is not None else getattr(self.source, "viewpoint", None)
         self.viewpoint = np.zeros(3) if vp is None else np.asarray(vp, dtype=float).reshape(3)
-        self.tracker = Tracker(self.hand, self.settings, viewpoint=self.viewpoint, skin=skin)
+        self.tracker = Tracker(self.hand, self.settings, viewpoint=self.viewpoint, skin=skin,
+                               viewpoints=getattr(self.source, "viewpoints", None))
         self.keep_input = keep_input
         self._started = False
 

@@ -41,6 +41,19 @@ def _first_centre(cameras) -> np.ndarray:
     return next(iter(cameras.values())).center
 
 
+def stereo_views(cameras, pairs) -> np.ndarray | None:
+    """The centres (V, 3) of the cameras in stereo pairs, world mm (None without pairs).
+
+    What the tracker judges its model's visibility from: a stereo cloud holds
+    only the surface two cameras saw (:class:`~handtrack.fit.tracker.Tracker`'s
+    ``viewpoints``).
+    """
+    names = list(dict.fromkeys(n for p in pairs for n in p if n in cameras))
+    if not names:
+        return None
+    return np.array([cameras[n].center for n in names], dtype=float)
+
+
 def _check_unit(unit: str) -> str:
     if unit not in UNITS_MM:
         raise InputError(f"unknown unit {unit!r}: expected {' or '.join(UNITS_MM)}",
@@ -104,6 +117,10 @@ class SequenceSource:
         Where the hand is seen from: the first camera's centre for images
         (and for clouds of a sequence with cameras and no viewpoint), else the
         sequence's viewpoint (the depth sensor's).
+    viewpoints : ndarray, shape (V, 3), or None
+        The centres of the stereo pairs' cameras, for images; for clouds the
+        ``stereo_views`` a reconstruction wrote (``handtrack reconstruct``);
+        else None.
 
     Notes
     -----
@@ -145,6 +162,15 @@ class SequenceSource:
             self.viewpoint = _first_centre(seq.cameras)
         else:
             self.viewpoint = np.asarray(seq.viewpoint.position, dtype=float)
+        self.viewpoints = None
+        if source == "images":
+            self.viewpoints = stereo_views(self.cameras, self.stereo_pairs)
+        elif source == "clouds" and (seq.extra or {}).get("stereo_views") is not None:
+            views = np.asarray(seq.extra["stereo_views"], dtype=float)
+            if views.ndim != 2 or views.shape[1] != 3:
+                raise InputError("stereo_views must be a list of [x, y, z] camera centres",
+                                 seq.yaml_path, "stereo_views")
+            self.viewpoints = views
         self.fps, self.frames, self.side = seq.fps, seq.frames, seq.side
         self.path, self.yaml_path = seq.path, seq.yaml_path
         self.hand_path, self.ground_truth_path, self.skin = (
@@ -256,6 +282,7 @@ class RigSource:
         self.stereo_pairs = [tuple(p) for p in (stereo_pairs or pairs
                                                  or default_stereo_pairs(cams))]
         self.viewpoint = _first_centre(cams)
+        self.viewpoints = stereo_views(cams, self.stereo_pairs)
         self.fps = float(fps)
         self.side = side
         self._frames = frames
