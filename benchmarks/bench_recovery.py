@@ -34,8 +34,9 @@ def frames_to_recover(errs: np.ndarray, thresh: float = 20.0) -> int:
     return 0 if len(bad) == 0 else int(bad.max() + 1)
 
 
-def track(frames, hand, viewpoint, gap0, recovery_frames, blank=True):
-    tracker = Tracker(hand, TrackerSettings(recovery_frames=recovery_frames), viewpoint=viewpoint)
+def track(frames, hand, viewpoint, gap0, recovery_frames, blank=True, views=None):
+    tracker = Tracker(hand, TrackerSettings(recovery_frames=recovery_frames), viewpoint=viewpoint,
+                      viewpoints=views)
     errs, t = [], 0.0
     for f, (pts, col, joints) in enumerate(frames):
         if blank and gap0 <= f < gap0 + GAP:
@@ -57,10 +58,11 @@ def stereo_frames(syn, tmp: Path, name: str):
     from handtrack.synth.demo import _learn_skin
     from handtrack.synth.synthesize import synthesize
 
-    seq = synthesize(tmp / name, syn.motion, syn.frames, syn.seed, images=True, clouds=False,
-                     progress=False)
-    _learn_skin(seq, frames=(0, syn.frames - 1))
-    reconstruct_sequence(seq, tmp / f"{name}_st", method="sgbm", progress=False)
+    if not (tmp / f"{name}_st" / "sequence.yaml").exists():  # else kept from an earlier run
+        seq = synthesize(tmp / name, syn.motion, syn.frames, syn.seed, images=True,
+                         clouds=False, progress=False)
+        _learn_skin(seq, frames=(0, syn.frames - 1))
+        reconstruct_sequence(seq, tmp / f"{name}_st", method="sgbm", progress=False)
     out = []
     for f in range(syn.frames):
         P, C = read_cloud(tmp / f"{name}_st" / "clouds" / f"{f:06d}.ply")
@@ -73,32 +75,41 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--stereo", action="store_true")
+    ap.add_argument("--stereo-only", action="store_true", help="only the stereo clouds")
+    ap.add_argument("--seqs", type=Path, default=None,
+                    help="keep the stereo sequences here and reuse them (default: a temporary "
+                    "folder)")
     args = ap.parse_args(argv)
     motions = ["open_close", "count", "mixed"] if args.quick else \
         ["open_close", "count", "mixed", "wave", "pinch"]
     gaps = (14,) if args.quick else (8, 14)
     sources = ["depth"] + (["stereo"] if args.stereo else [])
+    if args.stereo_only:
+        sources = ["stereo"]
     print("| source | motion | gap at | frames to within 20 mm: recovery | without | "
           "no gap (tracking itself) | ms per frame back (recovery / without) |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     worst = {s: [0, 0] for s in sources}
     with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+        tmp = Path(tmp) if args.seqs is None else args.seqs
+        tmp.mkdir(parents=True, exist_ok=True)
         for motion in motions:
             for gap0 in gaps:
                 n = gap0 + GAP + 8
                 for src in sources:
                     syn = Synthesizer(motion, n, seed=gap0, images=src == "stereo",
                                       clouds=src == "depth")
+                    views = None
                     if src == "depth":
                         frames = [(*fr.cloud, fr.joints) for fr in syn]
                         vp = syn.sensor.position
                     else:
                         frames, cams = stereo_frames(syn, tmp, f"{motion}{gap0}")
                         vp = cams[0].center
-                    e_on, t_on = track(frames, syn.hand, vp, gap0, 4)
-                    e_off, t_off = track(frames, syn.hand, vp, gap0, None)
-                    e_ng, _ = track(frames, syn.hand, vp, gap0, 4, blank=False)
+                        views = np.array([c.center for c in cams])  # as the pipeline does
+                    e_on, t_on = track(frames, syn.hand, vp, gap0, 4, views=views)
+                    e_off, t_off = track(frames, syn.hand, vp, gap0, None, views=views)
+                    e_ng, _ = track(frames, syn.hand, vp, gap0, 4, blank=False, views=views)
                     k_on, k_off, k_ng = (frames_to_recover(e) for e in (e_on, e_off, e_ng))
                     worst[src][0] = max(worst[src][0], k_on)
                     worst[src][1] = max(worst[src][1], k_off)

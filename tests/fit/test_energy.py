@@ -271,6 +271,11 @@ def test_visibility_from_a_rig_counts_what_two_cameras_see(model):
     n_seen = sum(visible_samples(model, a, smp, v, "occlusion").astype(int) for v in views3)
     np.testing.assert_array_equal(visible_samples(model, a, smp, views3, "occlusion"),
                                   n_seen >= 2)
+    # stereo pairs (cam0, cam1) and (cam1, cam2): what both cameras of some pair see
+    pairs = np.stack([views3[[0, 1]], views3[[1, 2]]])
+    seen = [visible_samples(model, a, smp, v, "occlusion") for v in views3]
+    np.testing.assert_array_equal(visible_samples(model, a, smp, pairs, "occlusion"),
+                                  (seen[0] & seen[1]) | (seen[1] & seen[2]))
     with pytest.raises(ValueError, match="min_views"):
         visible_samples(model, a, smp, views, "occlusion", min_views=3)
 

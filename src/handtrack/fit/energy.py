@@ -310,10 +310,12 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     state : PoseState or array_like
         The pose.
     samples : SurfaceSamples
-    viewpoint : array_like, shape (3,) or (V, 3)
-        The camera centre (mm, world), or the centres of a rig's ``V``
+    viewpoint : array_like, shape (3,), (V, 3) or (K, 2, 3)
+        The camera centre (mm, world); or the centres of a rig's ``V``
         cameras: a sample then counts when at least ``min_views`` of them see
-        it (a stereo cloud holds only what two cameras saw).
+        it (a stereo cloud holds only what two cameras saw); or the centres
+        of the two cameras of each of ``K`` stereo pairs: a sample counts
+        when both cameras of some pair see it (``min_views`` unused).
     mode : {'none', 'normal', 'occlusion'}
         ``'none'``: all; ``'normal'``: those whose outward normal faces the
         viewpoint (``n . (V - X) > 0``); ``'occlusion'``: of those, the ones
@@ -338,22 +340,34 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
         raise ValueError(f"unknown visibility mode {mode!r}: expected 'none', 'normal' or "
                          "'occlusion'")
     V = np.asarray(viewpoint, dtype=np.float64)
+    pairs = V.ndim == 3
     if V.ndim == 1:
         V = V.reshape(1, 3)
-    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] == 0:
-        raise ValueError(f"viewpoint must have shape (3,) or (V, 3), got {V.shape}")
-    need = min(2, V.shape[0]) if min_views is None else int(min_views)
-    if not 1 <= need <= V.shape[0]:
-        raise ValueError(f"min_views must be in [1, {V.shape[0]}], got {min_views}")
+    if pairs and (V.shape[1:] != (2, 3) or V.shape[0] == 0):
+        raise ValueError(f"stereo pairs' viewpoints must have shape (K, 2, 3), got {V.shape}")
+    if not pairs and (V.ndim != 2 or V.shape[1] != 3 or V.shape[0] == 0):
+        raise ValueError(f"viewpoint must have shape (3,), (V, 3) or (K, 2, 3), got {V.shape}")
+    # each camera once; a pair's cameras by index into them
+    cams, index = np.unique(V.reshape(-1, 3), axis=0, return_inverse=True)
+    index = index.reshape(V.shape[:-1])
+    if not pairs:
+        need = min(2, V.shape[0]) if min_views is None else int(min_views)
+        if not 1 <= need <= V.shape[0]:
+            raise ValueError(f"min_views must be in [1, {V.shape[0]}], got {min_views}")
     st = model.pose(state)
     X = model.attached_points(local, bones, st)
     b = np.ascontiguousarray(bones, dtype=np.int64)
     n = np.ascontiguousarray(normals, dtype=np.float64)
+    seen = [_visible(X, b, st.Rb, n, np.ascontiguousarray(v), st.centers, st.world_to_local,
+                     model.arch.ell_half, float(tol_mm), mode == "occlusion") for v in cams]
+    if pairs:
+        out = np.zeros(M, dtype=bool)
+        for i, j in index:
+            out |= seen[i] & seen[j]
+        return out
     count = np.zeros(M, dtype=np.int64)
-    for v in V:
-        count += _visible(X, b, st.Rb, n, np.ascontiguousarray(v), st.centers,
-                          st.world_to_local, model.arch.ell_half, float(tol_mm),
-                          mode == "occlusion")
+    for v in index:
+        count += seen[v]
     return count >= need
 
 

@@ -351,8 +351,9 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
     model_samples : SurfaceSamples, optional
         E2's model points; built at the start pose when None (slow: build once
         per sequence with :func:`model_surface_samples` and pass them).
-    viewpoint : array_like, shape (3,) or (V, 3), optional
-        Camera centre for E2's visibility, or a rig's camera centres;
+    viewpoint : array_like, shape (3,), (V, 3) or (K, 2, 3), optional
+        Camera centre for E2's visibility, a rig's camera centres, or its
+        stereo pairs' (:func:`~handtrack.fit.energy.visible_samples`);
         ``settings.viewpoint`` when None.
     extra_terms : sequence of (term, weight)
         More energy terms (each with ``name``, ``__len__`` and ``residuals``

@@ -21,7 +21,8 @@ Each frame:
 
 The confidence of a fit is ``inliers * support`` in [0, 1]: the fraction of
 cloud points within ``inlier_mm`` of the model's surface times the fraction
-of the model's visible surface points within ``2 inlier_mm`` of the cloud.
+of the model's visible surface points (facing the cameras and hidden by no
+other part of the model) within ``2 inlier_mm`` of the cloud.
 The first says the cloud is explained, the second that the model is not
 sticking into empty space (the two sides of report Fig. 17).
 """
@@ -113,6 +114,13 @@ class TrackerSettings:
         farther than ``d_max`` since then.
     inlier_mm : float
         Distance defining the confidence's inliers (mm).
+    confidence_visibility : {'occlusion', 'normal'}
+        The model points the confidence's support counts
+        (:func:`~handtrack.fit.energy.visible_samples`): those no part of the
+        model hides (the default), or all that face the cameras. With
+        ``'normal'`` the folded fingers of a fist, facing the camera behind
+        other fingers, count as unsupported, so a fit that slid the whole hand
+        and hid fewer of them scored higher than the true pose (stereo fists).
     init_iter : int
         LM iterations of each stage of the initialisation.
     init_points : int
@@ -164,10 +172,12 @@ class TrackerSettings:
     recheck_above: float | None = 1.3
     escape: bool = True
     escape_below: float = 0.9
+    escape_select: str = "confidence"
     escape_relative: float = 0.9
     lost_below: float = 0.2
     reinit_below: float | None = 0.5
     inlier_mm: float = 5.0
+    confidence_visibility: str = "occlusion"
     init_iter: int = 25
     init_points: int = 3000
     online_size: bool | None = None
@@ -273,12 +283,13 @@ class Tracker:
     skin : skin model, optional
         For the initialisation's colour filter (see
         :func:`handtrack.fit.init.segment_hand`).
-    viewpoints : array_like, shape (V, 3), optional
-        The centres of every camera whose images made the clouds (a stereo
-        rig's, world mm): E2 and the confidence then count the model points
-        that enough of them see (``settings.fit.min_views``; two by default:
-        a stereo cloud holds only what two cameras saw).
-        None: ``viewpoint`` alone.
+    viewpoints : array_like, shape (K, 2, 3) or (V, 3), optional
+        Where the clouds were seen from, world mm: the two camera centres of
+        each stereo pair whose images made them (E2 and the confidence then
+        count the model points both cameras of some pair see: a stereo cloud
+        holds only those), or the centres of a rig's cameras (a model point
+        counts when ``settings.fit.min_views`` of them see it, two by
+        default). None: ``viewpoint`` alone.
 
     Examples
     --------
@@ -295,7 +306,7 @@ class Tracker:
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
         # where visibility is judged from: the rig's cameras, else the one viewpoint
         self.views = (self.viewpoint if viewpoints is None
-                      else np.asarray(viewpoints, dtype=float).reshape(-1, 3))
+                      else np.asarray(viewpoints, dtype=float))
         self.skin = skin
         self._build(hand)
         self.size_estimate = None     # the latest SizeEstimate once sized
@@ -375,7 +386,8 @@ class Tracker:
         tol = self.settings.inlier_mm
         d = model.distance(points, params)
         inliers = float(np.mean(np.abs(d) < tol))
-        vis = visible_samples(model, params, samples, self.views, "normal",
+        vis = visible_samples(model, params, samples, self.views,
+                              self.settings.confidence_visibility,
                               min_views=self.fit_settings.min_views)
         X = model.attached_points(samples.local, samples.bones, params)[vis]
         if len(X) == 0:
@@ -610,7 +622,10 @@ class Tracker:
                 # energies of fits started apart count different visible model points:
                 # compare the candidates by the one score they share, the confidence
                 c2 = self.confidence(model, r2.params_full, P, self._samples)
-                if c2 > conf:
+                sel = s.escape_select
+                better = (c2 > conf if sel == "confidence" else r2.energy < res.energy
+                          if sel == "energy" else (c2 > conf and r2.energy < res.energy))
+                if better:
                     res, conf, status = r2, c2, "escaped"
         if search is not None and region is not None and not dropped:
             from handtrack.fit.region import leaves_region

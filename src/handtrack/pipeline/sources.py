@@ -42,16 +42,18 @@ def _first_centre(cameras) -> np.ndarray:
 
 
 def stereo_views(cameras, pairs) -> np.ndarray | None:
-    """The centres (V, 3) of the cameras in stereo pairs, world mm (None without pairs).
+    """The centres of each stereo pair's two cameras, shape (K, 2, 3), world mm (None
+    without pairs).
 
     What the tracker judges its model's visibility from: a stereo cloud holds
-    only the surface two cameras saw (:class:`~handtrack.fit.tracker.Tracker`'s
+    only the surface both cameras of a pair saw (:class:`~handtrack.fit.tracker.Tracker`'s
     ``viewpoints``).
     """
-    names = list(dict.fromkeys(n for p in pairs for n in p if n in cameras))
-    if not names:
+    views = [[cameras[a].center, cameras[b].center] for a, b in pairs
+             if a in cameras and b in cameras]
+    if not views:
         return None
-    return np.array([cameras[n].center for n in names], dtype=float)
+    return np.array(views, dtype=float)
 
 
 def _check_unit(unit: str) -> str:
@@ -117,8 +119,8 @@ class SequenceSource:
         Where the hand is seen from: the first camera's centre for images
         (and for clouds of a sequence with cameras and no viewpoint), else the
         sequence's viewpoint (the depth sensor's).
-    viewpoints : ndarray, shape (V, 3), or None
-        The centres of the stereo pairs' cameras, for images; for clouds the
+    viewpoints : ndarray, shape (K, 2, 3), or None
+        The centres of each stereo pair's cameras, for images; for clouds the
         ``stereo_views`` a reconstruction wrote (``handtrack reconstruct``);
         else None.
 
@@ -166,9 +168,13 @@ class SequenceSource:
         if source == "images":
             self.viewpoints = stereo_views(self.cameras, self.stereo_pairs)
         elif source == "clouds" and (seq.extra or {}).get("stereo_views") is not None:
-            views = np.asarray(seq.extra["stereo_views"], dtype=float)
-            if views.ndim != 2 or views.shape[1] != 3:
-                raise InputError("stereo_views must be a list of [x, y, z] camera centres",
+            try:
+                views = np.asarray(seq.extra["stereo_views"], dtype=float)
+            except (TypeError, ValueError):
+                views = np.zeros(0)
+            if views.ndim != 3 or views.shape[1:] != (2, 3) or len(views) == 0:
+                raise InputError("stereo_views must list each stereo pair's two camera "
+                                 "centres, [[[x, y, z], [x, y, z]], ...] (mm)",
                                  seq.yaml_path, "stereo_views")
             self.viewpoints = views
         self.fps, self.frames, self.side = seq.fps, seq.frames, seq.side
