@@ -196,3 +196,30 @@ def test_recovers_a_hand_that_left_the_view_or_jumped_beyond_d_max(hand, model, 
         if p is None:
             assert not out.fitted
     assert joint_error(model, out, b) < 3.0
+
+
+def test_confidence_of_a_fist_on_a_stereo_cloud_counts_what_the_pair_sees(hand, model):
+    """A stereo pair's cloud of a fist holds what both cameras see; the confidence judged
+    from the pair, counting only model points no other part hides, rates the true pose
+    near 1 and a hand slid 15 mm along its axis lower. Counting every model point that
+    faces the cameras, the folded fingers hidden behind others count as unsupported."""
+    from fit_cloud_sampler import model_mesh, visible_faces
+    from scipy.spatial.transform import Rotation
+
+    a = model.zero_pose(translation=(-70.0, 10.0, 380.0), rotvec=(-0.3, 0.2, -0.4))
+    a[6:] = np.radians([40, 20, 40, 40] + [70, 0, 80, 50] * 4)
+    c1 = np.array([80.0, 0.0, 0.0])
+    verts, faces = model_mesh(model, a)
+    both = visible_faces(verts, faces) & visible_faces(verts - c1, faces)
+    cloud = verts[np.unique(faces[both])]
+    pair = np.array([[[0.0, 0.0, 0.0], c1]])
+    stereo = Tracker(hand, TrackerSettings(), viewpoints=pair)
+    facing = Tracker(hand, TrackerSettings(confidence_visibility="normal"), viewpoints=pair)
+    samples = stereo._surface(model, a)
+    slid = a.copy()
+    slid[:3] -= 15.0 * Rotation.from_rotvec(a[3:6]).apply([1.0, 0.0, 0.0])
+    true_conf = stereo.confidence(model, a, cloud, samples)
+    # measured: 1.00 at the true pose, 0.53 slid; counting every facing point 0.83 and 0.45
+    assert true_conf > 0.95
+    assert stereo.confidence(model, slid, cloud, samples) < true_conf - 0.2
+    assert facing.confidence(model, a, cloud, samples) < true_conf - 0.1

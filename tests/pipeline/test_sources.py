@@ -13,6 +13,7 @@ from handtrack.io.joints import read_joints
 from handtrack.io.opencv_yaml import cameras_to_yaml_dict
 from handtrack.io.sequence import read_sequence
 from handtrack.pipeline import CloudSource, RigSource, SequenceSource
+from handtrack.pipeline.sources import stereo_views
 from handtrack.stereo.sequence import read_image
 
 
@@ -51,7 +52,9 @@ def test_sequence_images_rig_arrays_and_their_clouds_give_the_same_joints(tiny_s
     clouds = [None if r.input.points is None else (r.input.points, r.input.colours)
               for r in full]
     assert clouds[3] is None and len(clouds[0][0]) > 1000
-    from_clouds = ht.track(CloudSource(clouds, viewpoint=seq.cameras["cam0"].center),
+    # with the rig's views: visibility is judged from both cameras of the pair
+    from_clouds = ht.track(CloudSource(clouds, viewpoint=seq.cameras["cam0"].center,
+                                       viewpoints=stereo_views(seq.cameras, seq.stereo_pairs)),
                            hand=hand)
     np.testing.assert_array_equal(_joints(from_clouds), _joints(full))
 

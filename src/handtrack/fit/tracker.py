@@ -114,13 +114,16 @@ class TrackerSettings:
         farther than ``d_max`` since then.
     inlier_mm : float
         Distance defining the confidence's inliers (mm).
-    confidence_visibility : {'occlusion', 'normal'}
+    confidence_visibility : {'auto', 'occlusion', 'normal'}
         The model points the confidence's support counts
         (:func:`~handtrack.fit.energy.visible_samples`): those no part of the
-        model hides (the default), or all that face the cameras. With
-        ``'normal'`` the folded fingers of a fist, facing the camera behind
-        other fingers, count as unsupported, so a fit that slid the whole hand
-        and hid fewer of them scored higher than the true pose (stereo fists).
+        model hides, or all that face the cameras. With ``'normal'`` the
+        folded fingers of a fist, facing the camera behind other fingers,
+        count as unsupported, so on stereo clouds a fit that slid the whole
+        hand and hid fewer of them scored higher than the true pose.
+        ``'auto'`` (the default): ``'occlusion'`` for a stereo rig's clouds
+        (the Tracker's ``viewpoints``), ``'normal'`` for a single sensor's
+        (measured 0.05-0.2 mm better on depth clouds).
     init_iter : int
         LM iterations of each stage of the initialisation.
     init_points : int
@@ -172,12 +175,11 @@ class TrackerSettings:
     recheck_above: float | None = 1.3
     escape: bool = True
     escape_below: float = 0.9
-    escape_select: str = "confidence"
     escape_relative: float = 0.9
     lost_below: float = 0.2
     reinit_below: float | None = 0.5
     inlier_mm: float = 5.0
-    confidence_visibility: str = "occlusion"
+    confidence_visibility: str = "auto"
     init_iter: int = 25
     init_points: int = 3000
     online_size: bool | None = None
@@ -386,8 +388,10 @@ class Tracker:
         tol = self.settings.inlier_mm
         d = model.distance(points, params)
         inliers = float(np.mean(np.abs(d) < tol))
-        vis = visible_samples(model, params, samples, self.views,
-                              self.settings.confidence_visibility,
+        mode = self.settings.confidence_visibility
+        if mode == "auto":
+            mode = "occlusion" if self.views.ndim > 1 else "normal"
+        vis = visible_samples(model, params, samples, self.views, mode,
                               min_views=self.fit_settings.min_views)
         X = model.attached_points(samples.local, samples.bones, params)[vis]
         if len(X) == 0:
@@ -622,10 +626,7 @@ class Tracker:
                 # energies of fits started apart count different visible model points:
                 # compare the candidates by the one score they share, the confidence
                 c2 = self.confidence(model, r2.params_full, P, self._samples)
-                sel = s.escape_select
-                better = (c2 > conf if sel == "confidence" else r2.energy < res.energy
-                          if sel == "energy" else (c2 > conf and r2.energy < res.energy))
-                if better:
+                if c2 > conf:
                     res, conf, status = r2, c2, "escaped"
         if search is not None and region is not None and not dropped:
             from handtrack.fit.region import leaves_region

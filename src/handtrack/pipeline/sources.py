@@ -383,15 +383,19 @@ class CloudSource:
     side : {'right', 'left'}
     unit : {'mm', 'cm', 'm'}
         The clouds' unit (converted to mm; see :func:`cloud_in_mm`).
+    viewpoints : array_like, shape (K, 2, 3), optional
+        For stereo clouds: each stereo pair's two camera centres (world mm,
+        :func:`stereo_views`), what the tracker judges visibility from.
     """
 
     kind = "clouds"
 
     def __init__(self, clouds: Iterable, viewpoint=(0.0, 0.0, 0.0), fps: float = 30.0,
-                 side: str = "right", unit: str = "mm"):
+                 side: str = "right", unit: str = "mm", viewpoints=None):
         self.unit = _check_unit(unit)
         self._clouds = clouds
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
+        self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, dtype=float)
         self.fps = float(fps)
         self.side = side
         self.cameras = {}
