@@ -223,3 +223,25 @@ def test_confidence_of_a_fist_on_a_stereo_cloud_counts_what_the_pair_sees(hand, 
     assert true_conf > 0.95
     assert stereo.confidence(model, slid, cloud, samples) < true_conf - 0.2
     assert facing.confidence(model, a, cloud, samples) < true_conf - 0.1
+
+
+@pytest.mark.parametrize("recheck", [1.3, None])
+def test_a_prediction_that_overshoots_is_checked_against_the_previous_pose(hand, model,
+                                                                           surface, recheck):
+    """A hand that moved fast and stopped: the constant-velocity prediction lands 40 mm
+    off. Its fit ends far above the recent frames' energies, so the frame is fitted again
+    from the previous pose, which is kept (lower energy). Measured: 0.3 mm with the
+    re-check, 26 mm without."""
+    a = facing_pose(model)
+    tracker = Tracker(hand, TrackerSettings(recheck_above=recheck))
+    tracker.start_from(a)
+    for k in range(3):
+        tracker.step(surface.cloud(a, n=4000, seed=k))
+    tracker._prev2 = tracker._prev.copy()
+    tracker._prev2[0] += 40.0                 # as if it had moved 40 mm along -x last frame
+    out = tracker.step(surface.cloud(a, n=4000, seed=9))
+    err = joint_error(model, out, a)
+    if recheck is None:
+        assert err > 10.0
+    else:
+        assert err < 1.5
