@@ -52,9 +52,8 @@ def track(frames, hand, viewpoint, gap0, recovery_frames, blank=True, views=None
 
 def stereo_frames(syn, tmp: Path, name: str):
     """The synthesiser's frames as 2-camera stereo clouds (reconstructed, SGBM)."""
-    from handtrack.pipeline.reconstruct import reconstruct_sequence
-
     from handtrack.cloud.ply import read_cloud
+    from handtrack.pipeline.reconstruct import reconstruct_sequence
     from handtrack.synth.demo import _learn_skin
     from handtrack.synth.synthesize import synthesize
 
