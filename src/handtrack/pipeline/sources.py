@@ -41,6 +41,21 @@ def _first_centre(cameras) -> np.ndarray:
     return next(iter(cameras.values())).center
 
 
+def stereo_views(cameras, pairs) -> np.ndarray | None:
+    """The centres of each stereo pair's two cameras, shape (K, 2, 3), world mm (None
+    without pairs).
+
+    What the tracker judges its model's visibility from: a stereo cloud holds
+    only the surface both cameras of a pair saw (:class:`~handtrack.fit.tracker.Tracker`'s
+    ``viewpoints``).
+    """
+    views = [[cameras[a].center, cameras[b].center] for a, b in pairs
+             if a in cameras and b in cameras]
+    if not views:
+        return None
+    return np.array(views, dtype=float)
+
+
 def _check_unit(unit: str) -> str:
     if unit not in UNITS_MM:
         raise InputError(f"unknown unit {unit!r}: expected {' or '.join(UNITS_MM)}",
@@ -104,6 +119,10 @@ class SequenceSource:
         Where the hand is seen from: the first camera's centre for images
         (and for clouds of a sequence with cameras and no viewpoint), else the
         sequence's viewpoint (the depth sensor's).
+    viewpoints : ndarray, shape (K, 2, 3), or None
+        The centres of each stereo pair's cameras, for images; for clouds the
+        ``stereo_views`` a reconstruction wrote (``handtrack reconstruct``);
+        else None.
 
     Notes
     -----
@@ -145,6 +164,19 @@ class SequenceSource:
             self.viewpoint = _first_centre(seq.cameras)
         else:
             self.viewpoint = np.asarray(seq.viewpoint.position, dtype=float)
+        self.viewpoints = None
+        if source == "images":
+            self.viewpoints = stereo_views(self.cameras, self.stereo_pairs)
+        elif source == "clouds" and (seq.extra or {}).get("stereo_views") is not None:
+            try:
+                views = np.asarray(seq.extra["stereo_views"], dtype=float)
+            except (TypeError, ValueError):
+                views = np.zeros(0)
+            if views.ndim != 3 or views.shape[1:] != (2, 3) or len(views) == 0:
+                raise InputError("stereo_views must list each stereo pair's two camera "
+                                 "centres, [[[x, y, z], [x, y, z]], ...] (mm)",
+                                 seq.yaml_path, "stereo_views")
+            self.viewpoints = views
         self.fps, self.frames, self.side = seq.fps, seq.frames, seq.side
         self.path, self.yaml_path = seq.path, seq.yaml_path
         self.hand_path, self.ground_truth_path, self.skin = (
@@ -256,6 +288,7 @@ class RigSource:
         self.stereo_pairs = [tuple(p) for p in (stereo_pairs or pairs
                                                  or default_stereo_pairs(cams))]
         self.viewpoint = _first_centre(cams)
+        self.viewpoints = stereo_views(cams, self.stereo_pairs)
         self.fps = float(fps)
         self.side = side
         self._frames = frames
@@ -350,15 +383,19 @@ class CloudSource:
     side : {'right', 'left'}
     unit : {'mm', 'cm', 'm'}
         The clouds' unit (converted to mm; see :func:`cloud_in_mm`).
+    viewpoints : array_like, shape (K, 2, 3), optional
+        For stereo clouds: each stereo pair's two camera centres (world mm,
+        :func:`stereo_views`), what the tracker judges visibility from.
     """
 
     kind = "clouds"
 
     def __init__(self, clouds: Iterable, viewpoint=(0.0, 0.0, 0.0), fps: float = 30.0,
-                 side: str = "right", unit: str = "mm"):
+                 side: str = "right", unit: str = "mm", viewpoints=None):
         self.unit = _check_unit(unit)
         self._clouds = clouds
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
+        self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, dtype=float)
         self.fps = float(fps)
         self.side = side
         self.cameras = {}
