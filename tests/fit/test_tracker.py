@@ -196,3 +196,52 @@ def test_recovers_a_hand_that_left_the_view_or_jumped_beyond_d_max(hand, model, 
         if p is None:
             assert not out.fitted
     assert joint_error(model, out, b) < 3.0
+
+
+def test_confidence_of_a_fist_on_a_stereo_cloud_counts_what_the_pair_sees(hand, model):
+    """A stereo pair's cloud of a fist holds what both cameras see; the confidence judged
+    from the pair, counting only model points no other part hides, rates the true pose
+    near 1 and a hand slid 15 mm along its axis lower. Counting every model point that
+    faces the cameras, the folded fingers hidden behind others count as unsupported."""
+    from fit_cloud_sampler import model_mesh, visible_faces
+    from scipy.spatial.transform import Rotation
+
+    a = model.zero_pose(translation=(-70.0, 10.0, 380.0), rotvec=(-0.3, 0.2, -0.4))
+    a[6:] = np.radians([40, 20, 40, 40] + [70, 0, 80, 50] * 4)
+    c1 = np.array([80.0, 0.0, 0.0])
+    verts, faces = model_mesh(model, a)
+    both = visible_faces(verts, faces) & visible_faces(verts - c1, faces)
+    cloud = verts[np.unique(faces[both])]
+    pair = np.array([[[0.0, 0.0, 0.0], c1]])
+    stereo = Tracker(hand, TrackerSettings(), viewpoints=pair)
+    facing = Tracker(hand, TrackerSettings(confidence_visibility="normal"), viewpoints=pair)
+    samples = stereo._surface(model, a)
+    slid = a.copy()
+    slid[:3] -= 15.0 * Rotation.from_rotvec(a[3:6]).apply([1.0, 0.0, 0.0])
+    true_conf = stereo.confidence(model, a, cloud, samples)
+    # measured: 1.00 at the true pose, 0.53 slid; counting every facing point 0.83 and 0.45
+    assert true_conf > 0.95
+    assert stereo.confidence(model, slid, cloud, samples) < true_conf - 0.2
+    assert facing.confidence(model, a, cloud, samples) < true_conf - 0.1
+
+
+@pytest.mark.parametrize("recheck", [1.3, None])
+def test_a_prediction_that_overshoots_is_checked_against_the_previous_pose(hand, model,
+                                                                           surface, recheck):
+    """A hand that moved fast and stopped: the constant-velocity prediction lands 40 mm
+    off. Its fit ends far above the recent frames' energies, so the frame is fitted again
+    from the previous pose, which is kept (lower energy). Measured: 0.3 mm with the
+    re-check, 26 mm without."""
+    a = facing_pose(model)
+    tracker = Tracker(hand, TrackerSettings(recheck_above=recheck))
+    tracker.start_from(a)
+    for k in range(3):
+        tracker.step(surface.cloud(a, n=4000, seed=k))
+    tracker._prev2 = tracker._prev.copy()
+    tracker._prev2[0] += 40.0                 # as if it had moved 40 mm along -x last frame
+    out = tracker.step(surface.cloud(a, n=4000, seed=9))
+    err = joint_error(model, out, a)
+    if recheck is None:
+        assert err > 10.0
+    else:
+        assert err < 1.5
