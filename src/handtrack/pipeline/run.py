@@ -27,7 +27,7 @@ from handtrack.model.hand import HandMeasurements
 from handtrack.pipeline.frame import Frame
 from handtrack.pipeline.reconstruct import stereo_reconstructor, with_clouds
 from handtrack.pipeline.sinks import STAGE_NAMES
-from handtrack.pipeline.sources import SequenceSource, open_source
+from handtrack.pipeline.sources import SequenceSource, open_source, stereo_views
 
 __all__ = ["STATUSES", "STAGE_NAMES", "FrameResult", "Tracking", "track", "track_sequence",
            "make_settings"]
@@ -175,6 +175,18 @@ def _hand(hand, source):
     return default_hand(side if side in ("right", "left") else "right"), "default"
 
 
+def _rig_views(source):
+    """Where the source's clouds were seen from, for the tracker's visibility: the
+    source's own ``viewpoints``, else, for a source of images, its stereo pairs' camera
+    centres (every image source: a camera, a video or a user's own, the same as
+    ``handtrack track`` on its files); None for a single sensor."""
+    views = getattr(source, "viewpoints", None)
+    if views is None and getattr(source, "kind", None) == "images":
+        views = stereo_views(getattr(source, "cameras", None) or {},
+                             getattr(source, "stereo_pairs", None) or [])
+    return views
+
+
 class Tracking:
     """One tracking run over a source; iterate it (once) for :class:`FrameResult`.
 
@@ -230,7 +242,7 @@ class Tracking:
         vp = viewpoint if viewpoint is not None else getattr(self.source, "viewpoint", None)
         self.viewpoint = np.zeros(3) if vp is None else np.asarray(vp, dtype=float).reshape(3)
         self.tracker = Tracker(self.hand, self.settings, viewpoint=self.viewpoint, skin=skin,
-                               viewpoints=getattr(self.source, "viewpoints", None))
+                               viewpoints=_rig_views(self.source))
         self.keep_input = keep_input
         self._started = False
 
