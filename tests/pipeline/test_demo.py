@@ -44,5 +44,9 @@ def test_the_demo_runs_every_stage_once_and_caches_its_sequence(tmp_path, monkey
     assert again.exit_code == 0 and "synthesis (cached)" in again.output
     full = sorted((out / "sequence" / "clouds").iterdir())
     assert [p.name for p in full] == [p.name for p in kept]
-    assert min(len(read_cloud(p)[0]) for p in full) > VIEW_POINTS
+    # whole clouds: none smaller than its subsample, and more in all (a region's cloud at
+    # 320x240 on every second row can hold fewer than VIEW_POINTS: 5023 measured)
+    full_sizes = [len(read_cloud(p)[0]) for p in full]
+    assert all(f >= k for f, k in zip(full_sizes, sizes, strict=True))
+    assert max(full_sizes) > VIEW_POINTS and sum(full_sizes) > sum(sizes)
     assert not (out / "track" / "clouds").exists()
