@@ -181,7 +181,7 @@ def skin_mask(colours, ellipse: SkinEllipse, scale: float | None = None) -> np.n
     return out.reshape(c.shape[:-1])
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _skin_kernel(c, r0, g0, ca, sa, ia, ib, k2, minc2):
     n = c.shape[0]
     out = np.zeros(n, np.bool_)

@@ -28,7 +28,7 @@ from scipy import ndimage
 from handtrack.cloud.nearest import NearestGrid
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _trilinear(X, grid, origin, voxel, out_d, out_g):
     """Trilinear value and gradient of ``grid`` (voxel centres) at ``X``.
 

@@ -230,7 +230,7 @@ class ModelToCloud:
                                                scale)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _nearest_normal(local, bones, attached, grid, c, s, H, b, r):
     """E2 with the nearest cloud point: attached points, nearest points, normal equations."""
     bone_origin, Rb, cb, bone_params, tw = attached
@@ -243,7 +243,7 @@ def _nearest_normal(local, bones, attached, grid, c, s, H, b, r):
     attached_normal(X, g, d, bones, bone_params, tw, c, s, H, b, r)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _visible(X, bones, Rb, normals, V, C, A, H, tol, occlusion):
     """Which points face the viewpoint and, with ``occlusion``, are hidden by no ellipsoid.
 

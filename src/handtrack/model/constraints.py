@@ -346,7 +346,7 @@ class DependentLimits:
         return bool(np.all(x >= lo - tol) and np.all(x <= hi + tol))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def project_free(x, lo_free, hi_free, col, coef, b, mm_lo, mm_hi, t, d, rlo, rhi, zero, span):
     """:meth:`handtrack.model.variants.ModelVariant.project` in one compiled call.
 

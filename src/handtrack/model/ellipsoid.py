@@ -100,7 +100,7 @@ def d3_local(px, py, pz, ha, hb, hc, r):
     return distance_local(px, py, pz, ha, hb, hc, r, 0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _d3_batch(p, h, out_d, out_g, kind):
     r = min(h[0], min(h[1], h[2]))
     for i in range(p.shape[0]):

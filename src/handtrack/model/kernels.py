@@ -28,7 +28,7 @@ from numba import njit
 from handtrack.model.ellipsoid import d3_local, distance_local
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _rotation(ax, ay, az, theta):
     """Rotation by ``theta`` about the unit axis ``(ax, ay, az)``."""
     c = math.cos(theta)
@@ -47,7 +47,7 @@ def _rotation(ax, ay, az, theta):
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rotvec_to_matrix_and_jacobian(r):
     """``R = exp([r]x)`` and the left Jacobian ``Jl(r)`` of SO(3), both (3, 3)."""
     th2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
@@ -73,7 +73,7 @@ def rotvec_to_matrix_and_jacobian(r):
     return R, Jl
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror):
     """Bone poses and parameter twists for one pose.
 
@@ -138,7 +138,7 @@ def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror):
     return Rb, cb, tw
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def attached_points(local, bones, bone_origin, Rb, cb):
     """World positions of rest-frame points fixed to bones, shape (M, 3)."""
     M = local.shape[0]
@@ -153,7 +153,7 @@ def attached_points(local, bones, bone_origin, Rb, cb):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def attached_jacobian(X, bones, bone_params, tw, P):
     """d X / d params of points fixed to bones, shape (M, 3, P).
 
@@ -191,7 +191,7 @@ def huber_row(d, c, s):
     return s * d, s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def attached_normal(X, grad, d, bones, bone_params, tw, c, s, H, b, r_out):
     """Normal equations of residuals ``d`` of points fixed to bones, without their Jacobian.
 
@@ -237,7 +237,7 @@ def attached_normal(X, grad, d, bones, bone_params, tw, c, s, H, b, r_out):
                     H[cols[q2], cp] += v
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def world_ellipsoids(ell_bone, ell_center, ell_axes, bone_origin, Rb, cb):
     """World centres (E, 3) and world->local rotations (E, 3, 3) of the ellipsoids."""
     E = ell_bone.shape[0]
@@ -255,7 +255,7 @@ def world_ellipsoids(ell_bone, ell_center, ell_axes, bone_origin, Rb, cb):
     return C, A
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _closest(points, C, A, H, Rmin, best, dbest):
     """Pass 1: the closest ellipsoid (by d3) of every point, ellipsoid-major."""
     N = points.shape[0]
@@ -300,7 +300,7 @@ def _closest(points, C, A, H, Rmin, best, dbest):
                 best[i] = e
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def metaball(points, C, A, H, links, ell_params, tw, blend, want_jac, P, kind=0):
     """The metaball distance, its gradient and its Jacobian (report 3.2).
 
@@ -415,7 +415,7 @@ def metaball(points, C, A, H, links, ell_params, tw, blend, want_jac, P, kind=0)
 # distance. ``metaball`` above stays as the plain reference implementation.
 # ---------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pose_arrays(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, ell_bone,
                 ell_center, ell_axes):
     """:func:`forward` and :func:`world_ellipsoids` in one call.
@@ -435,7 +435,7 @@ TIE_ABS = 2e-3
 TIE_REL = 1e-5
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _closest_f32(xs, ys, zs, M32, C32, R32, b1, b2, idx):
     """Pass 1 in float32, ellipsoid-major (vectorised over points).
 
@@ -485,7 +485,7 @@ def _closest_f32(xs, ys, zs, M32, C32, R32, b1, b2, idx):
             idx[i] = ee if better else idx[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _d3_world(X0, X1, X2, C, A, H, Rmin, e):
     """``d3`` of ellipsoid ``e`` at a world point and its world gradient (float64)."""
     x = X0 - C[e, 0]
@@ -501,7 +501,7 @@ def _d3_world(X0, X1, X2, C, A, H, Rmin, e):
     return d, gx, gy, gz
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _d3_world_value(X0, X1, X2, C, A, H, Rmin, e):
     """``d3`` of ellipsoid ``e`` at a world point, float64, exactly as in :func:`_closest`."""
     x = X0 - C[e, 0]
@@ -518,7 +518,7 @@ def _d3_world_value(X0, X1, X2, C, A, H, Rmin, e):
 BLOCK1 = 1024
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _closest_setup(C, A, H):
     """float32 constants of pass 1: ``diag(1/h) A`` (E, 9), centres - C[0] (E, 3), min axes."""
     E = C.shape[0]
@@ -536,7 +536,7 @@ def _closest_setup(C, A, H):
     return M32, C32, R32, Rmin
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _closest_block(points, i0, m, C, A, H, Rmin, M32, C32, R32, best, xs, ys, zs, b1, b2,
                    idx):
     """Pass 1 for ``points[i0:i0 + m]``: float32 over all ellipsoids, float64 on near ties."""
@@ -568,7 +568,7 @@ def _closest_block(points, i0, m, C, A, H, Rmin, M32, C32, R32, best, xs, ys, zs
         best[i0 + t] = eb
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def closest_ellipsoid(points, C, A, H, best):
     """Index of the closest ellipsoid (by float64 ``d3``) of every point, into ``best`` (N,).
 
@@ -596,7 +596,7 @@ def closest_ellipsoid(points, C, A, H, best):
                        idx)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bone_chains(ell_bone, bone_parent):
     """For each ellipsoid, its bone and the bone's ancestors below the root, (E, D) (-1 pads)."""
     E = ell_bone.shape[0]
@@ -705,7 +705,7 @@ def log_small(x):
     return (k * 6.93147180369123816490e-01 + 2.0 * z * p) + k * 1.90821492927058770002e-10
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def metaball_prepare(links, chains, bone_dofs, P):
     """Per closest ellipsoid: its selection, the bones it moves and the Jacobian's layout.
 
@@ -764,7 +764,7 @@ def metaball_prepare(links, chains, bone_dofs, P):
     return sel, nsel, tb, tb_slots, zero_cols
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb, tb_slots,
                     zero_cols, bone_dofs, tw, blend, mode, d_out, g_out, J, normal,
                     xs, ys, zs, DE, GX, GY, GZ, W, DM, SS, GB, JB, cols, kind):
@@ -1023,7 +1023,7 @@ def _metaball_block(points, order, j0, m, g, C, A, IH, IH2, Rmin, sel, nsel, tb,
         _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, DM, SS)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
     """Add one block's rows (``JB[:nc, :m]``, columns ``cols``) to the normal equations."""
     c, s, H, b, r_out = normal
@@ -1084,7 +1084,7 @@ def _accumulate_normal(order, j0, m, d_out, normal, JB, cols, nc, AL, RR):
         p += 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def group_points(best, E):
     """Points sorted by closest ellipsoid: ``order`` (N,), group starts ``start`` (E + 1,)."""
     N = best.shape[0]
@@ -1102,7 +1102,7 @@ def group_points(best, E):
     return order, start
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scaled_axes(H):
     E = H.shape[0]
     IH = np.empty((E, 3))
@@ -1117,7 +1117,7 @@ def _scaled_axes(H):
 
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def block_scratch(S, P):
     """Scratch arrays of one block of :func:`_metaball_block`.
 
@@ -1129,7 +1129,7 @@ def block_scratch(S, P):
             np.empty((S, BLOCK)), np.empty(BLOCK), np.empty(BLOCK), np.empty((3, BLOCK)),
             np.empty((P, BLOCK)), np.empty(P, dtype=np.int64))
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def metaball_fast(points, C, A, H, prep, bone_dofs, tw, blend, mode, best, d_out, g_out, J,
                   normal, kind):
     """The metaball distance (report 3.2), same values as :func:`metaball`, one core.

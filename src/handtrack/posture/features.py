@@ -98,7 +98,7 @@ def palm_frame(joints, side: str = "right"):
     return L, u, lat, n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _angle(ax, ay, az, bx, by, bz):
     na = np.sqrt(ax * ax + ay * ay + az * az)
     nb = np.sqrt(bx * bx + by * by + bz * bz)
@@ -107,7 +107,7 @@ def _angle(ax, ay, az, bx, by, bz):
     return np.degrees(np.arccos(c))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _features_kernel(X, left, up, out):
     """The features of one hand into ``out`` (one compiled pass, about 2 us)."""
     w = X[0]

@@ -107,7 +107,7 @@ class FrameLabel:
     raw_score: float
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _score_kernel(x, T, invS, W, penalty, wsum, nll, fit, zmax):
     """``nll``, ``fit`` and the largest ``|z|`` (K,) of features ``x`` (D,) against the
     templates (K, D)."""
@@ -126,7 +126,7 @@ def _score_kernel(x, T, invS, W, penalty, wsum, nll, fit, zmax):
         zmax[k] = m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _best_two(nll, idx):
     """The indices (into ``nll``) of the least and second least of ``nll[idx]``."""
     b, s = -1, -1
