@@ -125,3 +125,28 @@ def test_a_wider_palm_is_sized_in_its_proportions(tmp_path):
     assert summary["hand_scale"] * summary["palm_scales"]["width"] == pytest.approx(
         1.05 * 1.15, rel=0.05)
     assert err["sized"] <= err["true"] + 2.0, err
+
+
+def test_a_stereo_rigs_sizing_judges_visibility_from_its_pairs(monkeypatch):
+    """The sizing's fits see a stereo cloud as the tracker does: from both cameras of each
+    pair (from the first camera alone, bench_sizing's 1.2x hand on stereo clouds was sized
+    1.26-1.29 and tracked 7.7 mm; from the pairs 1.18-1.22 and 6.2 mm, its true hand 3.6)."""
+    import handtrack.fit.online_size as online_size
+    from handtrack.fit.tracker import Tracker
+
+    pairs = np.array([[[0.0, 0.0, 0.0], [120.0, 0.0, 0.0]]])
+    tr = Tracker(default_hand(), TrackerSettings(online_size=True), viewpoint=pairs[0, 0],
+                 viewpoints=pairs)
+    np.testing.assert_array_equal(tr.sizer.viewpoints, pairs)
+    assert Tracker(default_hand(), TrackerSettings(online_size=True)).sizer.viewpoints is None
+    seen = {}
+
+    def spy(clouds, hand, poses, **kw):
+        seen.update(kw)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(online_size, "estimate_hand_size", spy)
+    pts = np.random.default_rng(0).normal(0, 30, (500, 3)) + [0, 0, 450]
+    with pytest.raises(RuntimeError, match="stop"):
+        tr.sizer.offer(pts, np.zeros(26), 0.95)
+    np.testing.assert_array_equal(seen["viewpoints"], pairs)

@@ -139,6 +139,9 @@ class OnlineSizer:
         The input hand (e.g. the default hand); the estimates are relative
         to it.
     viewpoint : array_like, shape (3,)
+    viewpoints : array_like, shape (V, 3) or (K, 2, 3), optional
+        A stereo rig's cameras or pairs, for the visibility of the sizing's
+        fits (as the tracker's); None for one sensor.
     cut_mm : float or None
         The tracker's forearm cut (mm in front of the wrist).
     palm_ellipsoids : {1, 3}
@@ -160,6 +163,7 @@ class OnlineSizer:
 
     hand: HandMeasurements
     viewpoint: tuple = (0.0, 0.0, 0.0)
+    viewpoints: np.ndarray | None = None
     cut_mm: float | None = 10.0
     palm_ellipsoids: int = 3
     variant: str = "26"
@@ -268,6 +272,7 @@ class OnlineSizer:
             joint = proportions and r == 0
             pr = (1.0 - st.proportion_range, 1.0 + st.proportion_range)
             est = estimate_hand_size(clouds, hand, poses, viewpoint=self.viewpoint,
+                                     viewpoints=self.viewpoints,
                                      variant=self.variant, fingers=fingers and r == 0,
                                      palm=palm and r == 0,
                                      scale_bounds=pr if joint else bounds,

@@ -420,7 +420,8 @@ class _Problem:
         ok = lab >= 0
         out += s.K / d.size * np.bincount(lab[ok], weights=d[ok] ** 2, minlength=len(DIGITS))
         if s.K < 1.0:
-            mask = visible_samples(model, params, smp, self.viewpoint, s.visibility)
+            mask = visible_samples(model, params, smp, self.viewpoint, s.visibility,
+                                   min_views=s.min_views)
             if mask.any():
                 X = model.attached_points(smp.local[mask], smp.bones[mask], params)
                 e = self._trees[f].query(X)[0]
@@ -544,7 +545,7 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                        palm_bounds=(0.85, 1.15), distance: str = "d3",
                        proportions: bool = False, proportion_evals: int = 45,
                        proportion_length: bool = False,
-                       proportion_digits: bool = False) -> SizeEstimate:
+                       proportion_digits: bool = False, viewpoints=None) -> SizeEstimate:
     """Estimate a hand's size from a few frames' clouds and rough poses.
 
     Parameters
@@ -609,6 +610,11 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
     proportion_digits : bool
         That search also varies one size of the five digits (lengths and
         radii), within ``finger_bounds``.
+    viewpoints : array_like, shape (V, 3) or (K, 2, 3), optional
+        A stereo rig's camera centres or its pairs' (world, mm): E2 then asks
+        only for the model points both cameras of a pair see
+        (:func:`~handtrack.fit.energy.visible_samples`), as the tracker does.
+        None: ``viewpoint`` alone (a depth sensor).
 
     Returns
     -------
@@ -655,6 +661,8 @@ def estimate_hand_size(clouds, hand: HandMeasurements, poses, viewpoint=(0.0, 0.
                                                           noise_stop=False)
     s = replace(s, viewpoint=tuple(float(v) for v in np.asarray(viewpoint).reshape(3)))
     vp = np.asarray(s.viewpoint, dtype=float)
+    if viewpoints is not None:  # a rig: visibility judged from its cameras (see fit_frame)
+        vp = np.asarray(viewpoints, dtype=float)
 
     n_params = make_variant(variant, hand).model.n_params
     for i, a in enumerate(poses):

@@ -350,7 +350,9 @@ class Tracker:
             cfg = replace(cfg, first_frames=s.calibrate_frames)
         if s.calibrate_fingers:
             cfg = replace(cfg, fingers=True, palm=True)
-        return OnlineSizer(self.hand, viewpoint=tuple(self.viewpoint), cut_mm=s.wrist_cut_mm,
+        return OnlineSizer(self.hand, viewpoint=tuple(self.viewpoint),
+                           viewpoints=None if self.views.ndim == 1 else self.views,
+                           cut_mm=s.wrist_cut_mm,
                            palm_ellipsoids=s.palm_ellipsoids, variant=self.variant.name,
                            distance=s.distance, settings=cfg, seed=s.seed)
 
