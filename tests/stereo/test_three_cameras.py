@@ -30,3 +30,28 @@ def test_the_vertical_pair_adds_points_on_the_hand(tmp_path):
     P, _ = rec.cloud(images)
     d = np.linalg.norm(P[:, None, :] - gt[0][None, :, :], axis=2).min(axis=1)
     assert (d < 12.0).sum() >= max(near)  # merged: at least as dense as the better pair
+
+
+def test_the_pairs_in_threads_give_the_serial_cloud(tmp_path):
+    import pickle
+
+    seq_dir = synthesize(tmp_path / "seq", motion="open_close", frames=1, seed=2, images=True,
+                         clouds=False, masks=False, n_cameras=3, image_size=(320, 240),
+                         progress=False)
+    seq = read_sequence(seq_dir)
+    images = {n: read_image(seq.image_path(c, 0), c.bayer) for n, c in seq.cameras.items()}
+    out = {}
+    for threads in (False, True):
+        rec = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300.0, 800.0),
+                                    pair_threads=threads)
+        tm = {}
+        out[threads] = (*rec.cloud(images, timings=tm), tm)
+        assert (rec._pool is not None) == threads
+    (p0, c0, t0), (p1, c1, t1) = out[False], out[True]
+    assert len(p0) > 1000
+    np.testing.assert_array_equal(p0, p1)
+    np.testing.assert_array_equal(c0, c1)
+    # every stage of both pairs timed in both ways
+    assert set(t0) == set(t1) and all(t1[k] > 0 for k in ("colour", "rectify", "disparity"))
+    # a reconstructor travels (batch workers) without its threads
+    assert pickle.loads(pickle.dumps(rec))._pool is None

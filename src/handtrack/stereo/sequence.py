@@ -18,6 +18,7 @@ with ``region``; :meth:`~SequenceReconstructor.raws` and
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -91,6 +92,11 @@ class SequenceReconstructor:
     keep_behind : bool
         False: in a region, the points behind its farthest depth are not
         kept (:func:`handtrack.stereo.roi.pair_window`).
+    pair_threads : bool
+        With several pairs (the 3-camera rig), each pair after the first is
+        reconstructed in a thread of its own while the first is in the
+        caller's (the same clouds; OpenCV's matching and the compiled kernels
+        release the GIL).
 
     Notes
     -----
@@ -101,8 +107,11 @@ class SequenceReconstructor:
                  depth_range_mm: tuple[float, float] = (250.0, 1000.0),
                  colour_filter: ColourFilter | None = None,
                  merge_voxel_mm: float | None = None, disparity_options: dict | None = None,
-                 region_row_step: int = 1, keep_behind: bool = True):
+                 region_row_step: int = 1, keep_behind: bool = True,
+                 pair_threads: bool = True):
         self.seq = seq
+        self.pair_threads = bool(pair_threads)
+        self._pool = None  # the threads of the pairs after the first (made on first use)
         self.method = method
         self.depth_range_mm = depth_range_mm
         self.colour_filter = colour_filter
@@ -129,6 +138,11 @@ class SequenceReconstructor:
             self.pairs.append((ca, cb, cached_rectify_pair(ca, cb), turn))
         if not self.pairs:
             raise InputError("needs at least one stereo pair of cameras", where, "stereo_pairs")
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_pool"] = None  # threads are not pickled: made again on first use
+        return state
 
     @property
     def camera_names(self) -> list[str]:
@@ -234,14 +248,33 @@ class SequenceReconstructor:
         if step > 1:  # a pair's whole view is matched on those rows only, too
             windows = [whole_window(p[2], self.method, self.depth_range_mm, step)
                        if w is None else w for w, p in zip(windows, self.pairs, strict=True)]
-        for (cl, cr, pair, _), raw, roi in zip(self.pairs, raws, windows, strict=True):
-            if raw is None:
-                continue
-            clouds.append(pair_to_cloud(
+        jobs = [(cl, cr, pair, raw, roi) for (cl, cr, pair, _), raw, roi
+                in zip(self.pairs, raws, windows, strict=True) if raw is not None]
+
+        def one(job, tm):
+            cl, cr, pair, raw, roi = job
+            return pair_to_cloud(
                 raw[0], raw[1], cl, cr, method=self.method, depth_range_mm=self.depth_range_mm,
                 colour_filter=self.colour_filter, pair=pair,
-                disparity_options=self.disparity_options, roi=roi, timings=timings,
-                row_step=step))
+                disparity_options=self.disparity_options, roi=roi, timings=tm,
+                row_step=step)
+
+        # each pair's stages in its own thread (OpenCV's and the kernels' work releases the
+        # GIL): the same clouds, merged in pair order; each pair's times are summed
+        tms = [{} for _ in jobs]
+        if self.pair_threads and len(jobs) > 1:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=len(self.pairs) - 1,
+                                                thread_name_prefix="handtrack-pair")
+            futures = [self._pool.submit(one, j, t) for j, t in zip(jobs[1:], tms[1:],
+                                                                    strict=True)]
+            clouds = [one(jobs[0], tms[0])] + [f.result() for f in futures]
+        else:
+            clouds = [one(j, t) for j, t in zip(jobs, tms, strict=True)]
+        if timings is not None:
+            for tm in tms:
+                for k, v in tm.items():
+                    timings[k] = timings.get(k, 0.0) + v
         if not clouds:
             return None, None
         t0 = time.perf_counter()
