@@ -37,7 +37,14 @@ from handtrack.stereo.triangulate import merge_clouds
 #: (triangulation, colour test, merging the pairs).
 STAGES = ("read", "colour", "rectify", "disparity", "cloud")
 
-__all__ = ["SequenceReconstructor", "read_image", "STAGES"]
+#: SGBM's mode for a rig's frames: OpenCV's 3-way mode. On the tracking benchmarks
+#: (bench_pipeline.py --sgbm-modes, 8 sequences of 60 frames and the 8-sequence
+#: harness) it matched the hand as well as the 5-direction mode or better (harness
+#: 3.46 against 3.76 mm mean) in 60 % of its time (2 cameras: 12.1 against 20.3 ms a
+#: frame in the region).
+RIG_SGBM_MODE = "3way"
+
+__all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE"]
 
 
 def read_image(path, bayer: str | None) -> np.ndarray | None:
@@ -83,7 +90,9 @@ class SequenceReconstructor:
         Merge the pairs' clouds to one point per voxel of this side (mm);
         None: concatenate.
     disparity_options : dict, optional
-        Extra keyword arguments of the disparity backend.
+        Extra keyword arguments of the disparity backend. For SGBM the mode
+        defaults to ``'3way'`` (:data:`RIG_SGBM_MODE`); ``{'mode': 'sgbm'}``
+        gives OpenCV's 5-direction mode.
     region_row_step : int
         In a region (:meth:`reconstruct` with ``region``), reconstruct every
         ``region_row_step``-th rectified row only
@@ -116,6 +125,8 @@ class SequenceReconstructor:
         self.depth_range_mm = depth_range_mm
         self.colour_filter = colour_filter
         self.merge_voxel_mm = merge_voxel_mm
+        if method == "sgbm":
+            disparity_options = {"mode": RIG_SGBM_MODE, **(disparity_options or {})}
         self.disparity_options = disparity_options
         self.region_row_step = int(region_row_step)
         self.keep_behind = bool(keep_behind)
