@@ -15,7 +15,7 @@ against the ground truth, mm). Then the medians per rig and path.
 
     python benchmarks/bench_pipeline.py                 # 8 sequences x both paths
     python benchmarks/bench_pipeline.py --quick         # 2 sequences, 30 frames
-    python benchmarks/bench_pipeline.py --sgbm-modes    # also SGBM 3-way against 5-direction
+    python benchmarks/bench_pipeline.py --sgbm-modes    # also SGBM 5-direction against 3-way
     python benchmarks/bench_pipeline.py --harness       # the 8-sequence accuracy harness
 
 ``--harness`` is the stereo accuracy the project's notes quote (3.83 mm): 2
@@ -134,7 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--motions", nargs="+", default=list(MOTIONS))
     ap.add_argument("--no-full-frame", action="store_true", help="skip the --full-frame runs")
     ap.add_argument("--sgbm-modes", action="store_true",
-                    help="also SGBM's 3-way mode against its 5-direction default (crop path)")
+                    help="also SGBM's 5-direction mode against the rig's 3-way default "
+                    "(crop path)")
     ap.add_argument("--harness", action="store_true",
                     help="only the 8-sequence stereo accuracy harness")
     ap.add_argument("--out", type=Path, default=None, help="where the runs write (default: "
@@ -172,11 +173,12 @@ def main(argv=None) -> int:
                 results.setdefault((n, label), []).append((s, err))
                 print(row(f"{motion}, {n} cameras, {label}", s, err), flush=True)
             if args.sgbm_modes:
-                out = out_root / "crop_3way" / seq.name
-                s = run_api(seq, out, disparity_options={"mode": "3way"})
+                out = out_root / "crop_5dir" / seq.name
+                s = run_api(seq, out, disparity_options={"mode": "sgbm"})
                 err = error_mm(out, seq)
-                results.setdefault((n, "crop, SGBM 3-way"), []).append((s, err))
-                print(row(f"{motion}, {n} cameras, crop, SGBM 3-way", s, err), flush=True)
+                results.setdefault((n, "crop, SGBM 5-direction"), []).append((s, err))
+                print(row(f"{motion}, {n} cameras, crop, SGBM 5-direction", s, err),
+                      flush=True)
     print(f"\nmedians over the sequences ({load()}):\n")
     header("cameras, path")
     for (n, label), rs in results.items():
