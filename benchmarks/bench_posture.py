@@ -18,7 +18,10 @@ Seeds (``SETS``): the *tuning* seeds are those whose results were looked at whil
 templates, thresholds, filter and segment rules were chosen (gestures 1 and 11-13; lsf
 1, 5, 11, 12; stereo 21: the first version scored 11-13 / 11-12 / 21 and was changed
 after, so they count as tuning seeds now). The *test* seeds (41-43 / 41-42 / 41-42)
-were run once, with the code final; ``--seeds test`` (the default) scores them:
+were run once, with the code final; ``--seeds test`` (the default) scores them. LSF
+test seed 41 was then looked at (its N, whose fingertips leave the depth sensor's
+image, led to the image-border visibility of E2), so ``--seeds fresh`` (61-62 per
+depth set, 61 for stereo) holds out seeds nobody looked at before the code was final:
 
 * depth clouds, ``gestures`` script: seeds 41, 42, 43 (hands 0.9, 1.0, 1.1 times the
   default hand);
@@ -63,14 +66,14 @@ PANGRAM = "PORTEZCEVIEUXWHISKYAUJUGEBLONDQUIFUME"
 SETS = {
     "depth / gestures": dict(script="gestures", source="clouds", vocabulary="gestures",
                             hold=(16, 24), tuning={11: 0.9, 12: 1.0, 13: 1.1, 1: 1.0},
-                            test={41: 0.9, 42: 1.0, 43: 1.1}),
+                            test={41: 0.9, 42: 1.0, 43: 1.1}, fresh={61: 0.95, 62: 1.05}),
     "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
                         hold=(14, 20), abduction=2.0,
                         tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
-                        test={41: 0.92, 42: 1.08}),
+                        test={41: 0.92, 42: 1.08}, fresh={61: 0.95, 62: 1.05}),
     "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
                               hold=(10, 14), tuning={21: 1.05},
-                              test={41: 0.95, 42: 1.05}),
+                              test={41: 0.95, 42: 1.05}, fresh={61: 1.0}),
 }
 #: rms change of every joint angle of each held posture (degrees): no hold is exactly a
 #: template's pose
@@ -85,7 +88,7 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.pipeline import track_sequence
     from handtrack.synth.labelled import synthesize_script
 
-    scale = {**cfg["tuning"], **cfg["test"]}[seed]
+    scale = {**cfg["tuning"], **cfg["test"], **cfg["fresh"]}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
            f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else ""))
@@ -138,8 +141,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
-    ap.add_argument("--seeds", choices=("test", "tuning"), default="test",
-                    help="the held-out test seeds (default) or the tuning seeds")
+    ap.add_argument("--seeds", choices=("test", "tuning", "fresh"), default="test",
+                    help="the held-out test seeds (default), the tuning seeds, or the fresh "
+                    "seeds (61-62, 61: held out after the test seeds were looked at)")
     ap.add_argument("--lsf-abduction", type=float, default=None, metavar="DEG",
                     help="the LSF set's finger abduction variation (default 2 degrees)")
     ap.add_argument("--only", choices=("gestures", "lsf", "stereo"), default=None,

@@ -300,8 +300,47 @@ def _visible(X, bones, Rb, normals, V, C, A, H, tol, occlusion):
     return out
 
 
+#: With a sensor's frustum, E2 leaves out the model points this close to the image's
+#: border (pixels): a depth image's last rows and columns are often holes.
+FRUSTUM_BORDER_PX = 4.0
+
+
+def in_view(camera, X, margin_px: float = 0.0) -> np.ndarray:
+    """Which world points a camera's image holds (in front of it, inside its pixels).
+
+    Parameters
+    ----------
+    camera : Camera or DepthCamera
+        ``K`` (3, 3) pixels, ``R`` (3, 3) and ``T`` (3,) world -> camera, and
+        the image's size (``image_size`` (w, h), or ``width`` and ``height``).
+        A pinhole: a lens's distortion is left out (a pixel or two at the
+        image's border).
+    X : array_like, shape (N, 3)
+        World points (mm).
+    margin_px : float
+        Also count points this many pixels outside the image.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    X = np.asarray(X, dtype=float).reshape(-1, 3)
+    K = np.asarray(camera.K, dtype=float)
+    w, h = (camera.image_size if hasattr(camera, "image_size")
+            else (camera.width, camera.height))
+    Xc = X @ np.asarray(camera.R, dtype=float).T + np.asarray(camera.T, dtype=float)
+    z = Xc[:, 2]
+    front = z > 1e-6
+    zs = np.where(front, z, 1.0)
+    u = (K[0, 0] * Xc[:, 0] + K[0, 1] * Xc[:, 1]) / zs + K[0, 2]
+    v = K[1, 1] * Xc[:, 1] / zs + K[1, 2]
+    m = float(margin_px)
+    return front & (u >= -0.5 - m) & (u <= w - 0.5 + m) & (v >= -0.5 - m) & (v <= h - 0.5 + m)
+
+
 def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str = "occlusion",
-                    tol_mm: float = 2.0, min_views: int | None = None) -> np.ndarray:
+                    tol_mm: float = 2.0, min_views: int | None = None,
+                    frustum=None) -> np.ndarray:
     """Which model samples a camera at ``viewpoint`` (or a rig of them) could see.
 
     Parameters
@@ -327,6 +366,11 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     min_views : int or None
         With several viewpoints, how many must see a sample (None: two, or
         the one: a point is triangulated from two views; 1: any).
+    frustum : Camera or DepthCamera, optional
+        The sensor whose image made the cloud: only the samples inside its
+        image count (:func:`in_view`). A hand partly out of the image has
+        no points there, and without this the fit folds the fingers that
+        leave it (E2 asks for cloud points along them).
 
     Returns
     -------
@@ -334,6 +378,14 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     """
     local, bones, normals = samples
     M = local.shape[0]
+    if frustum is not None and M > 0:
+        st = model.pose(state)
+        inside = in_view(frustum, model.attached_points(local, bones, st),
+                         margin_px=-FRUSTUM_BORDER_PX)
+        if mode == "none":
+            return inside
+        return inside & visible_samples(model, st, samples, viewpoint, mode, tol_mm,
+                                        min_views)
     if mode == "none" or M == 0:
         return np.ones(M, dtype=bool)
     if mode not in ("normal", "occlusion"):

@@ -304,7 +304,8 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
 
 
 def build_objective(model, points, start_params, settings: FitSettings,
-                    samples: SurfaceSamples | None, viewpoint, extra_terms=()) -> Objective:
+                    samples: SurfaceSamples | None, viewpoint, extra_terms=(),
+                    frustum=None) -> Objective:
     """The objective ``fit_frame`` minimises, for a cloud and a start pose.
 
     E2's distance field is built here from the cloud, once; the visible model
@@ -324,7 +325,7 @@ def build_objective(model, points, start_params, settings: FitSettings,
                                             s.n_model_points)
         fld = make_field(pts, s.e2_mode, voxel_mm=s.voxel_mm, margin_mm=s.map_margin_mm)
         mask = visible_samples(model, start_params, samples, viewpoint, s.visibility,
-                               min_views=s.min_views)
+                               min_views=s.min_views, frustum=frustum)
         terms.append(ModelToCloud(samples, fld, mask=mask, robust_mm=robust))
         weights.append(1.0 - s.K)
     for term, w in extra_terms:  # more terms (a temporal prior, ...) beside E1 and E2
@@ -335,7 +336,7 @@ def build_objective(model, points, start_params, settings: FitSettings,
 
 def fit_frame(variant, points, init_full_params, settings: FitSettings | None = None,
               model_samples: SurfaceSamples | None = None, viewpoint=None,
-              extra_terms=()) -> FrameResult:
+              extra_terms=(), frustum=None) -> FrameResult:
     """Fit the model to one cloud from a start pose.
 
     Parameters
@@ -358,6 +359,9 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
     extra_terms : sequence of (term, weight)
         More energy terms (each with ``name``, ``__len__`` and ``residuals``
         like E1's), e.g. :class:`handtrack.fit.prior.TemporalPrior`.
+    frustum : Camera or DepthCamera, optional
+        The sensor whose image made the cloud: E2 counts only the model
+        points inside its image (:func:`~handtrack.fit.energy.in_view`).
 
     Returns
     -------
@@ -371,7 +375,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         raise ValueError("the cloud is empty")
     a0 = np.asarray(init_full_params, dtype=np.float64).reshape(model.n_params)
     vp = s.viewpoint if viewpoint is None else viewpoint
-    obj = build_objective(model, pts, a0, s, model_samples, vp, extra_terms)
+    obj = build_objective(model, pts, a0, s, model_samples, vp, extra_terms, frustum)
 
     A = np.asarray(variant.A)
     identity = (A.shape[0] == A.shape[1] and np.array_equal(A, np.eye(A.shape[0]))
@@ -441,6 +445,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
                 break
             # the counted model points were chosen at the start pose: choose again at the result
             new = visible_samples(model, variant.to_full(x0), e2.samples, vp, s.visibility,
+                                  frustum=frustum,
                                   min_views=s.min_views)
             if np.count_nonzero(new != mask) <= s.visibility_change * mask.size:
                 break

@@ -292,6 +292,11 @@ class Tracker:
         holds only those), or the centres of a rig's cameras (a model point
         counts when ``settings.fit.min_views`` of them see it, two by
         default). None: ``viewpoint`` alone.
+    frustum : Camera or DepthCamera, optional
+        The depth sensor whose image made the clouds: E2 and the confidence
+        count only the model's surface inside its image, so fingers that
+        leave the image are not folded to hide them
+        (:func:`~handtrack.fit.energy.in_view`). None: no image border.
 
     Examples
     --------
@@ -302,8 +307,9 @@ class Tracker:
     """
 
     def __init__(self, hand: HandMeasurements, settings: TrackerSettings | None = None,
-                 viewpoint=(0.0, 0.0, 0.0), skin=None, viewpoints=None):
+                 viewpoint=(0.0, 0.0, 0.0), skin=None, viewpoints=None, frustum=None):
         self.hand = hand
+        self.frustum = frustum
         self.settings = settings or TrackerSettings()
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
         # where visibility is judged from: the rig's cameras, else the one viewpoint
@@ -394,7 +400,7 @@ class Tracker:
         if mode == "auto":
             mode = "occlusion" if self.views.ndim > 1 else "normal"
         vis = visible_samples(model, params, samples, self.views, mode,
-                              min_views=self.fit_settings.min_views)
+                              min_views=self.fit_settings.min_views, frustum=self.frustum)
         X = model.attached_points(samples.local, samples.bones, params)[vis]
         if len(X) == 0:
             return 0.0
@@ -418,7 +424,8 @@ class Tracker:
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
         return fit_frame(variant, points, start, fs, model_samples=samples,
-                         viewpoint=self.views, extra_terms=extra_terms)
+                         viewpoint=self.views, extra_terms=extra_terms,
+                         frustum=self.frustum)
 
     def start_from(self, params) -> None:
         """Track on from a known pose (a manual first frame, as in the report).

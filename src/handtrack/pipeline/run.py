@@ -242,7 +242,8 @@ class Tracking:
         vp = viewpoint if viewpoint is not None else getattr(self.source, "viewpoint", None)
         self.viewpoint = np.zeros(3) if vp is None else np.asarray(vp, dtype=float).reshape(3)
         self.tracker = Tracker(self.hand, self.settings, viewpoint=self.viewpoint, skin=skin,
-                               viewpoints=_rig_views(self.source))
+                               viewpoints=_rig_views(self.source),
+                               frustum=getattr(self.source, "frustum", None))
         self.keep_input = keep_input
         self._started = False
 

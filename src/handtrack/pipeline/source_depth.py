@@ -64,6 +64,7 @@ class DepthFolderSource:
         self.seq = path if isinstance(path, Sequence) else read_sequence(path)
         self.camera = read_depth_camera(self.seq)
         self.viewpoint = self.camera.center
+        self.frustum = self.camera  # the tracker counts the model inside its image
         self.fps, self.frames, self.side = self.seq.fps, self.seq.frames, self.seq.side
         self.cameras, self.stereo_pairs = {}, []
         self.path, self.yaml_path = self.seq.path, self.seq.yaml_path

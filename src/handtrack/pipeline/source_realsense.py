@@ -172,6 +172,7 @@ class RealSenseSource:
                                   T=np.zeros(3) if T is None else T)
         self.fps = float(dprof.fps())
         self.viewpoint = self.camera.center
+        self.frustum = self.camera  # the tracker counts the model inside its image
         self.cameras, self.stereo_pairs = {}, []
         self._register = (_Registration(dprof, profiles[rs.stream.color])
                           if rs.stream.color in profiles else None)

@@ -99,11 +99,13 @@ class SimulatedSource:
         self.cameras = {c.name: c for c in synth.cameras}
         self.stereo_pairs = [tuple(list(self.cameras)[:2])] if self.cameras else []
         self.depth_camera = None
+        self.frustum = None
         if kind == "stereo":
             self.viewpoint = synth.cameras[0].center
         else:
             self.depth_camera = sensor_depth_camera(synth.sensor)
             self.viewpoint = self.depth_camera.center
+            self.frustum = self.depth_camera
         self._frames: list[Frame] = []
         truth = []
         with Progress(synth.frames, f"rendering {kind}", enabled=progress) as bar:

@@ -123,6 +123,10 @@ class SequenceSource:
         The centres of each stereo pair's cameras, for images; for clouds the
         ``stereo_views`` a reconstruction wrote (``handtrack reconstruct``);
         else None.
+    frustum : DepthCamera or None
+        For clouds, the depth sensor that made them (a ``depth_camera:``
+        block, docs/formats.md; a depth folder's own): the tracker counts only
+        the model's surface inside its image. None when unknown.
 
     Notes
     -----
@@ -165,6 +169,14 @@ class SequenceSource:
         else:
             self.viewpoint = np.asarray(seq.viewpoint.position, dtype=float)
         self.viewpoints = None
+        # the depth sensor whose image made the clouds (its depth_camera block), if known
+        self.frustum = None
+        if self._depth is not None:
+            self.frustum = self._depth.camera
+        elif source == "clouds" and (seq.extra or {}).get("depth_camera") is not None:
+            from handtrack.io.depth_images import read_depth_camera
+
+            self.frustum = read_depth_camera(seq)
         if source == "images":
             self.viewpoints = stereo_views(self.cameras, self.stereo_pairs)
         elif source == "clouds" and (seq.extra or {}).get("stereo_views") is not None:
@@ -386,16 +398,20 @@ class CloudSource:
     viewpoints : array_like, shape (K, 2, 3), optional
         For stereo clouds: each stereo pair's two camera centres (world mm,
         :func:`stereo_views`), what the tracker judges visibility from.
+    frustum : Camera or DepthCamera, optional
+        The depth sensor whose image made the clouds: the tracker counts
+        only the model's surface inside that image.
     """
 
     kind = "clouds"
 
     def __init__(self, clouds: Iterable, viewpoint=(0.0, 0.0, 0.0), fps: float = 30.0,
-                 side: str = "right", unit: str = "mm", viewpoints=None):
+                 side: str = "right", unit: str = "mm", viewpoints=None, frustum=None):
         self.unit = _check_unit(unit)
         self._clouds = clouds
         self.viewpoint = np.asarray(viewpoint, dtype=float).reshape(3)
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, dtype=float)
+        self.frustum = frustum
         self.fps = float(fps)
         self.side = side
         self.cameras = {}

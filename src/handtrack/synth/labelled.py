@@ -408,7 +408,12 @@ def synthesize_script(out, script: str, seed: int = 0, images: bool = True,
               "extra": {"synthetic": {"generator": "handtrack synth", "script": script,
                                       "seed": int(seed)}}}
     if synth.sensor is not None:
+        from handtrack.io.depth_images import depth_camera_dict
+        from handtrack.synth.synthesize import sensor_depth_camera
+
         fields["viewpoint"] = Viewpoint(synth.sensor.position, synth.sensor.direction)
+        # the sensor that made the clouds (the tracker counts the model inside its image)
+        fields["extra"]["depth_camera"] = depth_camera_dict(sensor_depth_camera(synth.sensor))
     write_hand(synth.hand, out / "hand.yaml")
     bayer = {c.name: c.bayer for c in synth.cameras}
 

@@ -247,17 +247,17 @@ def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
               "extra": {"synthetic": {"generator": "handtrack synth", "motion": motion,
                                       "seed": int(seed), "family": family}}}
     if synth.sensor is not None:
+        from handtrack.io.depth_images import depth_camera_dict
+
         fields["viewpoint"] = Viewpoint(synth.sensor.position, synth.sensor.direction)
+        # the sensor that made the clouds (the tracker counts the model inside its image)
+        fields["extra"]["depth_camera"] = depth_camera_dict(
+            sensor_depth_camera(synth.sensor, depth_scale_mm))
     depth_cam = None
     if depth_images:
-        from handtrack.io.depth_images import (
-            cloud_to_depth,
-            depth_camera_dict,
-            write_depth_frame,
-        )
+        from handtrack.io.depth_images import cloud_to_depth, write_depth_frame
 
         depth_cam = sensor_depth_camera(synth.sensor, depth_scale_mm)
-        fields["extra"]["depth_camera"] = depth_camera_dict(depth_cam)
     write_hand(synth.hand, out / "hand.yaml")
     bayer = {c.name: c.bayer for c in synth.cameras}
 
