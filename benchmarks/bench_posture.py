@@ -21,7 +21,11 @@ after, so they count as tuning seeds now). The *test* seeds (41-43 / 41-42 / 41-
 were run once, with the code final; ``--seeds test`` (the default) scores them. LSF
 test seed 41 was then looked at (its N, whose fingertips leave the depth sensor's
 image, led to the image-border visibility of E2), so ``--seeds fresh`` (61-62 per
-depth set, 61 for stereo) holds out seeds nobody looked at before the code was final:
+depth set, 61 for stereo) holds out seeds nobody looked at before the code was final.
+On them N's index still left the image in every hold, a flaw of the script (no
+tracker sees a finger out of view): the LSF script now raises a letter pointing down
+(``FRAMED_DROP_MM`` in :mod:`handtrack.synth.labelled`), and ``--seeds fresh2`` (LSF
+71-72) are the seeds run once after that change:
 
 * depth clouds, ``gestures`` script: seeds 41, 42, 43 (hands 0.9, 1.0, 1.1 times the
   default hand);
@@ -70,7 +74,8 @@ SETS = {
     "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
                         hold=(14, 20), abduction=2.0,
                         tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
-                        test={41: 0.92, 42: 1.08}, fresh={61: 0.95, 62: 1.05}),
+                        test={41: 0.92, 42: 1.08}, fresh={61: 0.95, 62: 1.05},
+                        fresh2={71: 0.94, 72: 1.06}),
     "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
                               hold=(10, 14), tuning={21: 1.05},
                               test={41: 0.95, 42: 1.05}, fresh={61: 1.0}),
@@ -88,10 +93,12 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.pipeline import track_sequence
     from handtrack.synth.labelled import synthesize_script
 
-    scale = {**cfg["tuning"], **cfg["test"], **cfg["fresh"]}[seed]
+    scale = {**cfg["tuning"], **cfg["test"], **cfg.get("fresh", {}),
+             **cfg.get("fresh2", {})}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
-           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else ""))
+           f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else "")
+           + ("_f60" if cfg["script"].startswith("lsf") else ""))  # letters kept in view
     seq, out = cache / tag, cache / f"{tag}_out"
     if not (seq / "sequence.yaml").is_file():
         t0 = time.perf_counter()
@@ -141,9 +148,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
-    ap.add_argument("--seeds", choices=("test", "tuning", "fresh"), default="test",
-                    help="the held-out test seeds (default), the tuning seeds, or the fresh "
-                    "seeds (61-62, 61: held out after the test seeds were looked at)")
+    ap.add_argument("--seeds", choices=("test", "tuning", "fresh", "fresh2"), default="test",
+                    help="the held-out test seeds (default), the tuning seeds, the fresh "
+                    "seeds (61-62, 61: held out after the test seeds were looked at), or "
+                    "fresh2 (LSF 71-72, after the letters pointing down were raised)")
     ap.add_argument("--lsf-abduction", type=float, default=None, metavar="DEG",
                     help="the LSF set's finger abduction variation (default 2 degrees)")
     ap.add_argument("--only", choices=("gestures", "lsf", "stereo"), default=None,
@@ -166,7 +174,9 @@ def main(argv=None) -> int:
             continue
         if args.lsf_abduction is not None and cfg["vocabulary"] == "lsf":
             cfg = {**cfg, "abduction": args.lsf_abduction}
-        seeds = list(cfg[args.seeds])[:1] if args.quick else list(cfg[args.seeds])
+        seeds = list(cfg.get(args.seeds, {}))[:1] if args.quick else list(cfg.get(args.seeds, {}))
+        if not seeds:
+            continue
         reports = []
         for seed in seeds:
             seq, out, track_ms = _prepare(cache, name, cfg, seed)

@@ -80,3 +80,30 @@ def test_bad_scripts():
         make_script("lsf:ab1")
     with pytest.raises(InputError, match="unknown gestures script item"):
         make_script("gestures:point,jump")
+
+
+def test_letters_pointing_down_are_raised_into_the_view(model):
+    """M, N, P, Q point down: held, they are signed higher, so every fingertip stays in
+    the depth sensor's image (at the usual height N's index tip was 10-20 pixels below
+    it); a letter pointing up keeps the usual height."""
+    from handtrack.fit.energy import in_view
+    from handtrack.synth.motion import DEFAULT_WRIST
+    from handtrack.synth.synthesize import Synthesizer, sensor_depth_camera
+
+    cam = sensor_depth_camera(Synthesizer("open_close", 1, 0, images=False,
+                                          clouds=True).sensor)
+    s = make_script("lsf:MNPQA", seed=3, hold=(8, 9), variation_deg=0.0)
+    tips = [4, 8, 12, 16, 20]
+    for name in ("lsf_m", "lsf_n", "lsf_p", "lsf_q", "lsf_a"):
+        held = [i for i, lab in enumerate(s.labels) if lab == name]
+        J = np.array([model.joints(s.poses[i]) for i in held])
+        assert in_view(cam, J[:, tips].reshape(-1, 3), margin_px=-4.0).all(), name
+        if name == "lsf_a":
+            assert abs(s.poses[held[0], 1] - DEFAULT_WRIST[1]) < 8.0
+        else:
+            assert s.poses[held[0], 1] < DEFAULT_WRIST[1] - 40.0, name
+            # the same hold at the usual height leaves the image
+            low = J.copy()
+            low[..., 1] += DEFAULT_WRIST[1] - s.poses[held[0], 1]
+            if name == "lsf_n":
+                assert not in_view(cam, low[:, tips].reshape(-1, 3)).all()

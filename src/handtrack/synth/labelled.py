@@ -239,6 +239,12 @@ def _gesture_script(tl: _Timeline, items):
         tl.hold()
 
 
+#: In LSF scripts, how far below the wrist's usual height (mm) a held letter's
+#: fingertips may reach; a letter pointing down is raised by the rest.
+FRAMED_DROP_MM = 60.0
+_TIPS = (4, 8, 12, 16, 20)   # the fingertips in JOINT_NAMES order
+
+
 def _lsf_script(tl: _Timeline, word: str):
     from handtrack.io.hand_file import default_hand
     from handtrack.model.hand_model import HandModel
@@ -260,6 +266,15 @@ def _lsf_script(tl: _Timeline, word: str):
         dt = (0.0, 0.0, 0.0)
         if name == prev:  # a doubled letter: a small sideways shift between the two
             dt = tuple(tl.last[20:23] + np.array([-35.0 if tl.side == "right" else 35.0, 0, 0]))
+        else:
+            # a letter pointing down (M, N, P, Q) is signed higher, as a signer keeps the
+            # hand in the camera's view: no fingertip more than FRAMED_DROP_MM below the
+            # wrist's usual height (from the wrist low in the view, fingers pointing down
+            # left the depth sensor's image)
+            J = model.joints(tl.voc.pose(name, wrist=(0.0, 0.0, 0.0), side="right"))
+            drop = float(J[list(_TIPS), 1].max() - J[0, 1])   # world y points down
+            if drop > FRAMED_DROP_MM:
+                dt = (0.0, -(drop - FRAMED_DROP_MM), 0.0)
         tl.go(name, dt)
         if p.motion is None:
             tl.hold(label=name)
