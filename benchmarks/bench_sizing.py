@@ -2,18 +2,19 @@
 
     python benchmarks/bench_sizing.py            # depth clouds, 6 hands, 2 motions
     python benchmarks/bench_sizing.py --quick    # 3 hands, one motion
-    python benchmarks/bench_sizing.py --stereo   # also the 2-camera stereo clouds (slower)
+    python benchmarks/bench_sizing.py --stereo   # also 2-camera stereo images (as `track`)
     python benchmarks/bench_sizing.py --family pronated   # the other hand family
 
 Each hand is the default hand changed (scaled 0.85-1.2x, longer fingers, a
 wider palm, a shorter thumb, a longer palm with shorter fingers), rendered by
 the synthesiser (sphere-traced capsules, not the tracker's ellipsoids). The
 table gives the mean joint error (mm) of three runs of ``track_sequence`` on
-the same clouds: given the true hand.yaml, given none (the default: sized
-online), and given none with the sizing turned off (``--no-size``); then the
-largest relative error of the 20 bone lengths (wrist to each MCP and the
-thumb's CMC, the 15 finger segments) of the hand.yaml the run wrote, and the
-extra wall time of the sizing.
+the same clouds (or, ``--stereo``, the same raw stereo images: the crops the
+tracking drives, SGBM, as ``handtrack track`` runs them): given the true
+hand.yaml, given none (the default: sized online), and given none with the
+sizing turned off (``--no-size``); then the largest relative error of the 20
+bone lengths (wrist to each MCP and the thumb's CMC, the 15 finger segments)
+of the hand.yaml the run wrote, and the extra wall time of the sizing.
 """
 
 from __future__ import annotations
@@ -65,9 +66,10 @@ def bone_lengths(hand) -> np.ndarray:
     return np.array(out)
 
 
-def run_one(seq: Path, out: Path, hand_path, settings) -> tuple[dict, float]:
+def run_one(seq: Path, out: Path, hand_path, settings, source="clouds"
+            ) -> tuple[dict, float]:
     t0 = time.perf_counter()
-    track_sequence(seq, out, hand_path=hand_path, settings=settings, source="clouds",
+    track_sequence(seq, out, hand_path=hand_path, settings=settings, source=source,
                    progress=False)
     wall = time.perf_counter() - t0
     return evaluate(out / "joints.csv", seq / "ground_truth.csv"), wall
@@ -110,20 +112,16 @@ def main(argv=None) -> int:
                            clouds=True, hand=truth, progress=False, family=family)
                 (seq / "hand.yaml").unlink()  # no hand.yaml: the tracker has to size it
                 for src in sources:
-                    track_seq = seq
-                    if src == "stereo":
-                        from handtrack.pipeline.reconstruct import reconstruct_sequence
+                    track_seq, kind = seq, "clouds"
+                    if src == "stereo":  # the images, as `handtrack track` runs them
                         from handtrack.synth.demo import _learn_skin
 
                         _learn_skin(seq, frames=(0, args.frames - 1))
-                        track_seq = tmp / f"st{hi}_{family}_{motion}"
-                        reconstruct_sequence(seq, track_seq, method="sgbm", progress=False)
-                        for f in ("hand.yaml",):
-                            (track_seq / f).unlink(missing_ok=True)
-                    r_true, w_true = run_one(track_seq, tmp / "o_true", truth, base)
-                    r_size, w_size = run_one(track_seq, tmp / "o_size", None, base)
+                        kind = "images"
+                    r_true, w_true = run_one(track_seq, tmp / "o_true", truth, base, kind)
+                    r_size, w_size = run_one(track_seq, tmp / "o_size", None, base, kind)
                     r_off, _ = run_one(track_seq, tmp / "o_off", None,
-                                       replace(base, online_size=False))
+                                       replace(base, online_size=False), kind)
                     est = read_hand(tmp / "o_size" / "hand.yaml")
                     rel = np.abs(bone_lengths(est) / true_bones - 1.0)
                     summ = json.loads((tmp / "o_size" / "summary.json").read_text())
