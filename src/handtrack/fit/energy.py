@@ -51,6 +51,7 @@ from typing import NamedTuple, Protocol, Sequence
 import numpy as np
 from numba import njit
 
+from handtrack.camera.projection import depth_in_camera, project
 from handtrack.cloud.nearest import nearest_kernel
 from handtrack.model.kernels import attached_normal, attached_points
 
@@ -311,31 +312,30 @@ def in_view(camera, X, margin_px: float = 0.0) -> np.ndarray:
     Parameters
     ----------
     camera : Camera or DepthCamera
-        ``K`` (3, 3) pixels, ``R`` (3, 3) and ``T`` (3,) world -> camera, and
-        the image's size (``image_size`` (w, h), or ``width`` and ``height``).
-        A pinhole: a lens's distortion is left out (a pixel or two at the
-        image's border).
+        A calibrated camera (projected with its distortion,
+        :func:`handtrack.camera.projection.project`), or a depth sensor (its
+        pinhole, ``DepthCamera.camera()``).
     X : array_like, shape (N, 3)
         World points (mm).
     margin_px : float
-        Also count points this many pixels outside the image.
+        Also count points this many pixels outside the image (negative: only
+        those this far inside it).
 
     Returns
     -------
     ndarray of bool, shape (N,)
     """
+    cam = camera if hasattr(camera, "image_size") else camera.camera()
     X = np.asarray(X, dtype=float).reshape(-1, 3)
-    K = np.asarray(camera.K, dtype=float)
-    w, h = (camera.image_size if hasattr(camera, "image_size")
-            else (camera.width, camera.height))
-    Xc = X @ np.asarray(camera.R, dtype=float).T + np.asarray(camera.T, dtype=float)
-    z = Xc[:, 2]
-    front = z > 1e-6
-    zs = np.where(front, z, 1.0)
-    u = (K[0, 0] * Xc[:, 0] + K[0, 1] * Xc[:, 1]) / zs + K[0, 2]
-    v = K[1, 1] * Xc[:, 1] / zs + K[1, 2]
+    front = depth_in_camera(X, cam) > 1e-6
+    uv = np.full((len(X), 2), np.nan)
+    if front.any():
+        uv[front] = project(X[front], cam)
+    w, h = cam.image_size
     m = float(margin_px)
-    return front & (u >= -0.5 - m) & (u <= w - 0.5 + m) & (v >= -0.5 - m) & (v <= h - 0.5 + m)
+    with np.errstate(invalid="ignore"):
+        return (front & (uv[:, 0] >= -0.5 - m) & (uv[:, 0] <= w - 0.5 + m)
+                & (uv[:, 1] >= -0.5 - m) & (uv[:, 1] <= h - 0.5 + m))
 
 
 def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str = "occlusion",
@@ -378,16 +378,11 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
     """
     local, bones, normals = samples
     M = local.shape[0]
-    if frustum is not None and M > 0:
-        st = model.pose(state)
-        inside = in_view(frustum, model.attached_points(local, bones, st),
-                         margin_px=-FRUSTUM_BORDER_PX)
-        if mode == "none":
-            return inside
-        return inside & visible_samples(model, st, samples, viewpoint, mode, tol_mm,
-                                        min_views)
-    if mode == "none" or M == 0:
+    if M == 0 or (mode == "none" and frustum is None):
         return np.ones(M, dtype=bool)
+    if mode == "none":
+        return in_view(frustum, model.attached_points(local, bones, model.pose(state)),
+                       margin_px=-FRUSTUM_BORDER_PX)
     if mode not in ("normal", "occlusion"):
         raise ValueError(f"unknown visibility mode {mode!r}: expected 'none', 'normal' or "
                          "'occlusion'")
@@ -416,11 +411,14 @@ def visible_samples(model, state, samples: SurfaceSamples, viewpoint, mode: str 
         out = np.zeros(M, dtype=bool)
         for i, j in index:
             out |= seen[i] & seen[j]
-        return out
-    count = np.zeros(M, dtype=np.int64)
-    for v in index:
-        count += seen[v]
-    return count >= need
+    else:
+        count = np.zeros(M, dtype=np.int64)
+        for v in index:
+            count += seen[v]
+        out = count >= need
+    if frustum is not None:  # the same attached points: only those inside the image
+        out &= in_view(frustum, X, margin_px=-FRUSTUM_BORDER_PX)
+    return out
 
 
 class Objective:

@@ -172,7 +172,7 @@ class SequenceSource:
         # the depth sensor whose image made the clouds (its depth_camera block), if known
         self.frustum = None
         if self._depth is not None:
-            self.frustum = self._depth.camera
+            self.frustum = self._depth.frustum
         elif source == "clouds" and (seq.extra or {}).get("depth_camera") is not None:
             from handtrack.io.depth_images import read_depth_camera
 

@@ -43,6 +43,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from handtrack.errors import InputError
+from handtrack.model.hand import JOINT_INDEX
 from handtrack.synth.motion import DEFAULT_WRIST, facing_rotation, open_pose
 
 __all__ = ["Script", "make_script", "synthesize_script", "GESTURE_ITEMS", "write_labels",
@@ -242,7 +243,7 @@ def _gesture_script(tl: _Timeline, items):
 #: In LSF scripts, how far below the wrist's usual height (mm) a held letter's
 #: fingertips may reach; a letter pointing down is raised by the rest.
 FRAMED_DROP_MM = 60.0
-_TIPS = (4, 8, 12, 16, 20)   # the fingertips in JOINT_NAMES order
+_TIPS = [JOINT_INDEX[f"{d}_tip"] for d in ("thumb", "index", "middle", "ring", "little")]
 
 
 def _lsf_script(tl: _Timeline, word: str):
@@ -272,7 +273,7 @@ def _lsf_script(tl: _Timeline, word: str):
             # wrist's usual height (from the wrist low in the view, fingers pointing down
             # left the depth sensor's image)
             J = model.joints(tl.voc.pose(name, wrist=(0.0, 0.0, 0.0), side="right"))
-            drop = float(J[list(_TIPS), 1].max() - J[0, 1])   # world y points down
+            drop = float(J[_TIPS, 1].max() - J[JOINT_INDEX["wrist"], 1])  # world y: down
             if drop > FRAMED_DROP_MM:
                 dt = (0.0, -(drop - FRAMED_DROP_MM), 0.0)
         tl.go(name, dt)
