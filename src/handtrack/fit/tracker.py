@@ -6,7 +6,9 @@ Each frame:
    surface (report 2.3, :func:`handtrack.cloud.distance_filter.within_distance`)
    and subsampled to at most ``max_points``;
 2. the start pose is the previous result, or a constant-velocity prediction;
-3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``;
+3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``
+   (with the '26' and '21' models, plus the finger-crossing term of
+   :mod:`handtrack.fit.crossing`);
 4. when the fit is poor (confidence below ``escape_below``, or below
    ``escape_relative`` times the median of the recent frames' confidences
    when that is lower: noisy clouds never reach a clean cloud's confidence)
@@ -35,6 +37,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handtrack.cloud.nearest import NearestGrid
+from handtrack.fit.crossing import FingerCrossing
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
 from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
@@ -43,6 +46,7 @@ from handtrack.fit.online_size import OnlineSizer, OnlineSizeSettings
 from handtrack.fit.recovery import Recovery, recovery_candidates
 from handtrack.model.hand import JOINT_INDEX, HandMeasurements
 from handtrack.model.hand_model import HandModel
+from handtrack.model.names import PARAM_NAMES
 from handtrack.model.variants import glove_to_full, make_variant, single_to_full
 
 
@@ -151,6 +155,12 @@ class TrackerSettings:
         a fit less than 0.9 times as confident as the last frame before the
         loss is initialised afresh again (0: only the extra starts; None:
         neither).
+    crossing_weight : float
+        Weight of the finger-crossing term beside E1 and E2 in every fit of
+        the '26' and '21' models (:mod:`handtrack.fit.crossing`: the middle,
+        ring and little fingers may not cross; 0: off). Without it, the
+        escape turned an LSF "I" (little finger alone) into the ring finger
+        extended over the folded little one, as confident as the true pose.
     distance : {'sampson', 'radial', 'd3'}
         The ellipsoid distance the models blend
         (:mod:`handtrack.model.ellipsoid`): ``sampson`` (the default: smooth
@@ -188,6 +198,7 @@ class TrackerSettings:
     calibrate_frames: int = 4
     calibrate_fingers: bool = False
     recovery_frames: int | None = 4
+    crossing_weight: float = 1.0
     distance: str = "sampson"
     seed: int = 0
 
@@ -423,6 +434,10 @@ class Tracker:
     def _fit(self, variant, points, start, samples, max_iter=None, extra_terms=()):
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
+        w = self.settings.crossing_weight
+        if w > 0 and variant.name in ("26", "21") and \
+                tuple(variant.model.param_names) == PARAM_NAMES:
+            extra_terms = (*extra_terms, (FingerCrossing(), w))
         return fit_frame(variant, points, start, fs, model_samples=samples,
                          viewpoint=self.views, extra_terms=extra_terms,
                          frustum=self.frustum)

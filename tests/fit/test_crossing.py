@@ -1,0 +1,87 @@
+"""The finger-crossing term: residuals, Jacobian, and what it does to a fit."""
+
+from __future__ import annotations
+
+import numpy as np
+from tracking_clouds import SkinnedSurface, facing_pose
+
+from handtrack.fit.crossing import CROSSING_SLACK_DEG, FingerCrossing
+from handtrack.fit.frame import FitSettings, fit_frame
+from handtrack.fit.init import shifted_fingers
+from handtrack.io.hand_file import default_hand
+from handtrack.model.hand_model import HandModel
+from handtrack.model.names import PARAM_INDEX
+from handtrack.model.variants import make_variant
+
+
+def _abd(a, finger, deg):
+    a[PARAM_INDEX[f"{finger}_mcp_abd"]] = np.radians(deg)
+
+
+def test_crossing_is_zero_apart_and_grows_past_the_slack():
+    model = HandModel.full(default_hand())
+    term = FingerCrossing()
+    a = model.zero_pose()
+    _abd(a, "ring", -4.0)
+    _abd(a, "little", -14.0)  # spread apart: no crossing
+    r, J = term.residuals(model, a)
+    assert len(term) == 2 and np.all(r == 0) and np.all(J == 0)
+    _abd(a, "little", -4.0 + CROSSING_SLACK_DEG - 0.1)  # within the slack
+    assert np.all(term.residuals(model, a)[0] == 0)
+    _abd(a, "ring", -20.0)
+    _abd(a, "little", 11.0)  # the LSF "I" failure: 31 degrees crossed
+    r, _ = term.residuals(model, a)
+    np.testing.assert_allclose(r, [0.0, (31.0 - CROSSING_SLACK_DEG) / 5.0], rtol=1e-9)
+    _abd(a, "index", -10.0)
+    _abd(a, "middle", 10.0)  # index and middle crossed (LSF "R"): free
+    assert term.residuals(model, a)[0][0] == 0
+    _abd(a, "middle", -30.0)  # the ring finger 10 degrees over the middle finger
+    np.testing.assert_allclose(term.residuals(model, a)[0][0],
+                               (10.0 - CROSSING_SLACK_DEG) / 5.0, rtol=1e-9)
+
+
+def test_crossing_jacobian_matches_finite_differences():
+    model = HandModel.full(default_hand())
+    term = FingerCrossing()
+    rng = np.random.default_rng(3)
+    a = model.zero_pose() + rng.normal(0, 0.3, 26)
+    _abd(a, "middle", -5.0)
+    _abd(a, "ring", 8.0)
+    _abd(a, "little", 20.0)  # both pairs crossed
+    r, J = term.residuals(model, a)
+    assert np.all(r > 0)
+    eps = 1e-7
+    for k in range(26):
+        e = np.zeros(26)
+        e[k] = eps
+        fd = (term.residuals(model, a + e)[0] - term.residuals(model, a - e)[0]) / (2 * eps)
+        np.testing.assert_allclose(J[:, k], fd, atol=1e-6)
+
+
+def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():
+    """LSF "I": the little finger alone. From the escape's start with every finger
+    shifted one over (the ring finger gets the little finger's extended angles), the fit
+    without the term turns the ring finger over onto the little finger's points (25
+    degrees crossed, measured); with it the crossing stays near the slack, and the data
+    fit of that wrong pose is worse (the escape then keeps the true one)."""
+    hand = default_hand()
+    model = HandModel.full(hand)
+    true = facing_pose(model)
+    for f in ("index", "middle", "ring"):
+        true[PARAM_INDEX[f"{f}_mcp_flex"]] = np.radians(80)
+        true[PARAM_INDEX[f"{f}_pip_flex"]] = np.radians(100)
+        true[PARAM_INDEX[f"{f}_dip_flex"]] = np.radians(60)
+    _abd(true, "little", -12.0)
+    cloud = SkinnedSurface(model).cloud(true, n=4000, seed=1)
+    start = shifted_fingers(true, +1)
+    out = {}
+    for w in (0.0, 1.0):
+        extra = ((FingerCrossing(), w),) if w else ()
+        res = fit_frame(make_variant("26", hand), cloud, start, FitSettings(robust=True),
+                        extra_terms=extra)
+        a = res.params_full
+        out[w] = (np.degrees(a[PARAM_INDEX["little_mcp_abd"]] - a[PARAM_INDEX["ring_mcp_abd"]]),
+                  res.e1)
+    assert out[0.0][0] > 20.0
+    assert out[1.0][0] < CROSSING_SLACK_DEG + 7.0
+    assert out[1.0][1] > out[0.0][1]
