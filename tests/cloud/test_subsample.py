@@ -70,3 +70,28 @@ def test_edge_cases():
         voxel_subsample(pts, target_count=10, voxel_mm=1.0)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         voxel_subsample(np.zeros((5, 2)), voxel_mm=1.0)
+
+
+def test_spatial_subset_does_not_depend_on_the_order_of_the_cloud():
+    from handtrack.cloud.subsample import spatial_subset
+
+    rng = np.random.default_rng(0)
+    P = rng.normal(0, 30, (20000, 3))
+    idx = spatial_subset(P, 3000)
+    assert len(idx) == 3000 and np.all(np.diff(idx) > 0)
+    perm = rng.permutation(len(P))
+    j = spatial_subset(P[perm], 3000)
+    np.testing.assert_array_equal(np.sort(perm[j]), idx)  # the same points
+    # a cloud with some points removed keeps the others' choice: a crop and the whole view
+    keep = rng.random(len(P)) > 0.02
+    sub = np.flatnonzero(keep)[spatial_subset(P[keep], 2940)]
+    assert len(np.intersect1d(sub, idx)) > 0.97 * 2940
+    # ordered: the same points in key order, whatever the input order
+    a = P[spatial_subset(P, 3000, ordered=True)]
+    b = P[perm][spatial_subset(P[perm], 3000, ordered=True)]
+    np.testing.assert_array_equal(a, b)
+    # unbiased: the subset's mean and spread are the cloud's
+    np.testing.assert_allclose(P[idx].mean(axis=0), P.mean(axis=0), atol=1.5)
+    np.testing.assert_allclose(P[idx].std(axis=0), P.std(axis=0), rtol=0.05)
+    # another seed, another subset
+    assert len(np.intersect1d(spatial_subset(P, 3000, seed=1), idx)) < 0.3 * 3000

@@ -94,3 +94,29 @@ def test_a_letter_is_found_when_the_tracker_loses_a_finger_as_it_starts(model):
     found = [x for x in segs if x.name == "lsf_j"]
     assert len(found) == 1, segs
     assert abs(found[0].start - t0) <= 5 and abs(found[0].end - t1) <= 5, (t0, t1, found)
+
+
+@pytest.mark.parametrize("pinch_frames, expected", [(1, []), (12, ["pinch_start", "pinch_end"])])
+def test_a_posture_passed_through_is_not_a_transition(model, pinch_frames, expected):
+    """Between ok and point the thumb passes over the index tip as in pinch (tracked
+    sequences, bench_posture seeds 81-82: pinch for 5-6 frames, then a false
+    pinch_start / pinch_end pair). A transition needs both postures held min_hold (8)
+    frames: the pinch passed through (one frame at its pose: 7 frames labelled pinch,
+    measured) gives nothing, the same pinch held 12 frames (18 labelled) both."""
+    voc = load_vocabulary("gestures")
+    poses = []
+
+    def go(a, b, n=6):
+        for t in np.linspace(0, 1, n + 2)[1:-1]:
+            w = 0.5 - 0.5 * np.cos(np.pi * t)
+            poses.append((1 - w) * voc.pose(a) + w * voc.pose(b))
+
+    poses += [voc.pose("ok")] * 15
+    go("ok", "pinch")
+    poses += [voc.pose("pinch")] * pinch_frames
+    go("pinch", "point")
+    poses += [voc.pose("point")] * 15
+    J = np.array([model.joints(p) for p in poses])
+    labels, segs = recognize_sequence(np.arange(len(J)), J, voc)
+    assert [g.name for g in segs if g.name.startswith("pinch")] == expected
+    assert "pinch" in [lb.posture for lb in labels]  # it was recognised all the same

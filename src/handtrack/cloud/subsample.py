@@ -14,7 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["voxel_subsample", "voxel_count"]
+__all__ = ["spatial_subset", "voxel_subsample", "voxel_count"]
+
+#: Quantum of the coordinates hashed by :func:`spatial_subset` (mm).
+SUBSET_QUANTUM_MM = 1.0 / 64.0
 
 
 @njit(cache=True, nogil=True)
@@ -192,3 +195,58 @@ def voxel_subsample(points, target_count: int | None = None, voxel_mm: float | N
     _keep_per_voxel(pts, order, origin, 1.0 / v, int(per_voxel), mark)
     idx = np.sort(order[mark])
     return (idx, v) if return_voxel else idx
+
+
+def spatial_keys(points, seed: int = 0) -> np.ndarray:
+    """A pseudo-random 64-bit key per point from its coordinates, shape (N,) uint64.
+
+    The coordinates (mm) are quantised to :data:`SUBSET_QUANTUM_MM` and mixed
+    with ``seed`` (splitmix64's finaliser: every input bit reaches every output
+    bit), so equal points get equal keys in any cloud and in any order.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    q = np.floor(P * (1.0 / SUBSET_QUANTUM_MM)).astype(np.int64).view(np.uint64)
+    with np.errstate(over="ignore"):
+        h = (q[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (q[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F))
+        h ^= q[:, 2] * np.uint64(0x165667B19E3779F9)
+        h ^= np.uint64((0x94D049BB133111EB * (int(seed) + 1)) & 0xFFFFFFFFFFFFFFFF)
+        h ^= h >> np.uint64(30)
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= h >> np.uint64(27)
+        h *= np.uint64(0x94D049BB133111EB)
+        h ^= h >> np.uint64(31)
+    return h
+
+
+def spatial_subset(points, k: int, seed: int = 0, ordered: bool = False) -> np.ndarray:
+    """Indices of ``k`` points chosen by where they are, not by their order.
+
+    The ``k`` points of smallest :func:`spatial_keys` are kept: as unbiased as a
+    random subset, but a point present in two clouds is kept in both or in
+    neither whatever the order of the clouds. A hand's cloud reconstructed in a
+    crop of the images and the same hand from the whole images (the same
+    pixels, another order) give the fit the same points (issue 10: the region
+    path gives the full frame's joints).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Finite coordinates (mm).
+    k : int
+    seed : int
+    ordered : bool
+        Return the indices in the order of their keys (then any further
+        systematic subset of the points, such as
+        :func:`handtrack.fit.frame.strided_subset`, is order-independent too)
+        instead of increasing.
+
+    Returns
+    -------
+    ndarray of int64, shape (min(k, N),)
+    """
+    h = spatial_keys(points, seed)
+    n = h.shape[0]
+    idx = np.arange(n) if k >= n else np.argpartition(h, k - 1)[:k]
+    if ordered:
+        return idx[np.argsort(h[idx], kind="stable")].astype(np.int64)
+    return np.sort(idx).astype(np.int64)

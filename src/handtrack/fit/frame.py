@@ -38,10 +38,14 @@ joint error over a 30-frame tracking sequence, and over 18 fits from starts
   tree (0.1 ms for the grid of cells that replaced it).
 * ``robust=False``: Huber (10 mm) changed nothing in tracking and lost one far
   start (clouds with outliers may want it).
-* ``e1_points=5000``: on the model-shaped clouds E1 on all 10 000 points gains
-  only 0.04 mm over 2500 for ~2x the time, but on stereo clouds of the
-  synthetic hand (denser, with half-occluded gaps) 5000 instead of 2500 took
-  the stereo / depth-camera error ratio from 1.30-1.54 to 1.01-1.39.
+* ``e1_points=3000``: on the model-shaped clouds E1 on all 10 000 points gains
+  only 0.04 mm over 2500 for ~2x the time. On stereo clouds of the synthetic
+  hand (denser, with half-occluded gaps) 5000 instead of 2500 once took the
+  stereo / depth-camera error ratio from 1.30-1.54 to 1.01-1.39; with the
+  tracker of today (pair visibility, SGBM 3-way, region crops) the stereo
+  harness (``bench_pipeline.py --harness``) measured 3.46 mm with 5000, 3.41
+  with 3000, 3.57 with 2000, and the fit 16.6 / 12.9 / 11.8 ms a frame (the
+  depth camera's clouds, ~3000 points, 2.59 / 2.58 mm).
 * ``ftol=1e-3`` with ``noise_stop``: final energies within 0.44 % of
   scipy's converged LM (``benchmarks/bench_fit.py`` table 2), 4.6
   evaluations per frame. The noise stop (E2's nearest points make the last
@@ -153,7 +157,7 @@ class FitSettings:
     ftol: float = 1e-3
     noise_stop: bool = True
     xtol: float = 1e-6
-    e1_points: int | None = 5000
+    e1_points: int | None = 3000
     seed: int = 0
     robust: bool = False
     robust_mm: float = 10.0

@@ -6,15 +6,14 @@ Each frame:
    surface (report 2.3, :func:`handtrack.cloud.distance_filter.within_distance`)
    and subsampled to at most ``max_points``;
 2. the start pose is the previous result, or a constant-velocity prediction;
-3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``
-   (with the '26' and '21' models, plus the finger-crossing term of
-   :mod:`handtrack.fit.crossing`);
+3. :func:`handtrack.fit.frame.fit_frame` minimises ``K E1 + (1 - K) E2``;
 4. when the fit is poor (confidence below ``escape_below``, or below
    ``escape_relative`` times the median of the recent frames' confidences
    when that is lower: noisy clouds never reach a clean cloud's confidence)
    it is relaunched
    from the two poses with every finger shifted one finger over (report
-   Fig. 18) and the most confident of the three fits is kept (their
+   Fig. 18), with the finger-crossing term of :mod:`handtrack.fit.crossing`
+   beside E1 and E2, and the most confident of the three fits is kept (their
    energies count different visible model points, so they are not
    compared directly);
 5. a frame whose confidence stays below ``lost_below`` is marked lost: the
@@ -37,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from handtrack.cloud.nearest import NearestGrid
+from handtrack.cloud.subsample import spatial_subset
 from handtrack.fit.crossing import FingerCrossing
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
@@ -156,11 +156,14 @@ class TrackerSettings:
         loss is initialised afresh again (0: only the extra starts; None:
         neither).
     crossing_weight : float
-        Weight of the finger-crossing term beside E1 and E2 in every fit of
-        the '26' and '21' models (:mod:`handtrack.fit.crossing`: the middle,
+        Weight of the finger-crossing term beside E1 and E2 in the escape's
+        fits from shifted fingers (:mod:`handtrack.fit.crossing`: the middle,
         ring and little fingers may not cross; 0: off). Without it, the
         escape turned an LSF "I" (little finger alone) into the ring finger
         extended over the folded little one, as confident as the true pose.
+        Not in the frame's own fit: there it kept a little finger from
+        passing through a crossed pose on its way from folded to extended,
+        and the fit curled it instead (stereo, bench_posture seed 81).
     distance : {'sampson', 'radial', 'd3'}
         The ellipsoid distance the models blend
         (:mod:`handtrack.model.ellipsoid`): ``sampson`` (the default: smooth
@@ -334,7 +337,6 @@ class Tracker:
         self.recovery = Recovery(retry_frames=rs) if rs is not None else None
         fs = replace(self.settings.fit, viewpoint=tuple(self.viewpoint))
         self.fit_settings = fs
-        self._rng = np.random.default_rng(self.settings.seed)
         self._samples = None          # the fitted model's surface points (E2, filters)
         self._prev = None             # last two model poses of the fitted variant
         self._prev2 = None
@@ -390,9 +392,10 @@ class Tracker:
 
     # -- helpers -------------------------------------------------------------
     def _subset(self, points, n):
-        if len(points) <= n:
-            return points
-        return points[np.sort(self._rng.choice(len(points), n, replace=False))]
+        """At most ``n`` of the points, chosen and ordered by where they are
+        (:func:`~handtrack.cloud.subsample.spatial_subset`): the fit's further
+        subsets then do not depend on the order of the cloud."""
+        return points[spatial_subset(points, n, self.settings.seed, ordered=True)]
 
     def _surface(self, model, params):
         """E2's model points: the surface in front of the forearm cut."""
@@ -431,12 +434,12 @@ class Tracker:
             return s.escape_below
         return min(s.escape_below, s.escape_relative * float(np.median(self._recent)))
 
-    def _fit(self, variant, points, start, samples, max_iter=None, extra_terms=()):
+    def _fit(self, variant, points, start, samples, max_iter=None, extra_terms=(),
+             crossing: bool = False):
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
         w = self.settings.crossing_weight
-        if w > 0 and variant.name in ("26", "21") and \
-                tuple(variant.model.param_names) == PARAM_NAMES:
+        if crossing and w > 0 and tuple(variant.model.param_names) == PARAM_NAMES:
             extra_terms = (*extra_terms, (FingerCrossing(), w))
         return fit_frame(variant, points, start, fs, model_samples=samples,
                          viewpoint=self.views, extra_terms=extra_terms,
@@ -645,7 +648,7 @@ class Tracker:
         if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
             for direction in (+1, -1):
                 shifted = self._nearest_valid(shifted_fingers(res.params_full, direction))
-                r2 = self._fit(self.variant, P, shifted, self._samples)
+                r2 = self._fit(self.variant, P, shifted, self._samples, crossing=True)
                 n_iter += r2.iterations
                 # energies of fits started apart count different visible model points:
                 # compare the candidates by the one score they share, the confidence

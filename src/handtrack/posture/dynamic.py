@@ -11,7 +11,9 @@ Transitions (``grab``, ``release``, ``pinch_start``, ``pinch_end``...)
     each frame's progress ``p = (x - a).(b - a) / |b - a|^2`` (features in
     units of their tolerance) rises from 0 to 1, and the segment runs from
     the last frame with ``p <= start`` before it passes 0.5 to the first with
-    ``p >= end`` after (``motions.transition``: 0.1 and 0.9).
+    ``p >= end`` after (``motions.transition``: 0.1 and 0.9). Both postures
+    must be held ``min_hold`` frames (8): a posture the hand passes through
+    between two others is not a gesture's end.
 Sideways motions (``wave``, ``swipe_left``, ``swipe_right``)
     The camera-horizontal coordinate (along the camera's image x, so left and
     right as the camera sees them) of the middle fingertip (wave) or the palm
@@ -157,6 +159,7 @@ def _transitions(frames, labels, feats, classifier, voc) -> list[Segment]:
     cfg = voc.motions.get("transition", {})
     t0, t1 = float(cfg.get("start", 0.1)), float(cfg.get("end", 0.9))
     gap = int(cfg.get("max_gap", 40))
+    hold = int(cfg.get("min_hold", 8))
     w = np.array([n in voc.features for n in _feature_names()], float)
     scale = w * classifier_base_inv(classifier)
     runs = _runs(labels)
@@ -164,6 +167,8 @@ def _transitions(frames, labels, feats, classifier, voc) -> list[Segment]:
     for (la, a0, a1), (lb, b0, b1) in zip(runs[:-1], runs[1:], strict=True):
         if la == lb or frames[b0] - frames[a1] > gap:
             continue
+        if frames[a1] - frames[a0] + 1 < hold or frames[b1] - frames[b0] + 1 < hold:
+            continue  # a posture passed through, not held
         names = [g for g, (src, dst) in voc.transitions.items()
                  if (la in src or "*" in src) and (lb in dst or "*" in dst)]
         if not names:

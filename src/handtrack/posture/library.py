@@ -80,8 +80,10 @@ DEFAULT_MOTIONS = {
     "swipe": {"amplitude": 1.0, "max_frames": 30, "joint": "palm"},
     # letters with movement: the tip's path matched within `tolerance` palm lengths (rms)
     "letter": {"tolerance": 0.3, "min_score": 0.4, "min_path": 0.5},
-    # transitions: the progress thresholds that start and end the segment
-    "transition": {"start": 0.1, "end": 0.9, "max_gap": 40},
+    # transitions: the progress thresholds that start and end the segment; both postures
+    # held at least `min_hold` frames (a posture passed through on the way between two
+    # others is not held: thumb on index tip for 5-6 frames between ok and point)
+    "transition": {"start": 0.1, "end": 0.9, "max_gap": 40, "min_hold": 8},
 }
 
 
