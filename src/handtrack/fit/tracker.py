@@ -107,6 +107,15 @@ class TrackerSettings:
     escape_relative : float
         A fit is also good enough when its confidence is at least this
         fraction of the median confidence of the last frames.
+    escape_pinned : float or None
+        A fit with a finger's PIP flexion pinned at its upper limit (within 1
+        degree) is also poor when its confidence is below this fraction of the
+        median of the recent frames (None: never). The LM pushed that finger
+        against the bound: an extended finger whose points the fit lost curls
+        fully, hides in the palm from E2, and the confidence drops only by the
+        finger's share of the cloud (0.93-0.97 against 0.99; stereo,
+        bench_posture seed 81: a little finger held curled for 100 frames of
+        an open hand).
     lost_below : float
         Confidence under which the hand is lost and re-initialised.
     reinit_below : float or None
@@ -189,6 +198,7 @@ class TrackerSettings:
     escape: bool = True
     escape_below: float = 0.9
     escape_relative: float = 0.9
+    escape_pinned: float | None = 0.97
     lost_below: float = 0.2
     reinit_below: float | None = 0.5
     inlier_mm: float = 5.0
@@ -262,6 +272,11 @@ class FrameOutput:
     @property
     def fitted(self) -> bool:
         return self.status != "lost" and bool(np.all(np.isfinite(self.params)))
+
+
+#: the four fingers' PIP flexion parameters
+_PIPS = np.array([PARAM_NAMES.index(f"{f}_pip_flex") for f in ("index", "middle", "ring",
+                                                               "little")])
 
 
 def _to_full26(variant, model_params):
@@ -433,6 +448,16 @@ class Tracker:
         if len(self._recent) < 3:
             return s.escape_below
         return min(s.escape_below, s.escape_relative * float(np.median(self._recent)))
+
+    def _pinned_poor(self, params, conf) -> bool:
+        """A finger's PIP at its upper limit and the confidence below
+        ``escape_pinned`` times the recent median (see the settings)."""
+        s = self.settings
+        if s.escape_pinned is None or len(self._recent) < 3 or \
+                conf >= s.escape_pinned * float(np.median(self._recent)):
+            return False
+        hi = self.variant.model.upper
+        return bool(np.any(np.asarray(params)[_PIPS] >= hi[_PIPS] - np.radians(1.0)))
 
     def _fit(self, variant, points, start, samples, max_iter=None, extra_terms=(),
              crossing: bool = False):
@@ -645,7 +670,8 @@ class Tracker:
         if status == "tracked":
             self._recent_energy = (self._recent_energy + [res.energy])[-15:]
         conf = self.confidence(model, res.params_full, P, self._samples)
-        if s.escape and conf < self._escape_threshold() and self.variant.name in ("26", "21", "18"):
+        if s.escape and self.variant.name in ("26", "21", "18") and (
+                conf < self._escape_threshold() or self._pinned_poor(res.params_full, conf)):
             for direction in (+1, -1):
                 shifted = self._nearest_valid(shifted_fingers(res.params_full, direction))
                 r2 = self._fit(self.variant, P, shifted, self._samples, crossing=True)

@@ -1,16 +1,19 @@
-"""The finger-crossing term: residuals, Jacobian, and what it does to a fit."""
+"""The escape's aids: the finger-crossing term (residuals, Jacobian, what it does to a
+fit) and the escape of a finger pinned at its flexion limit."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from tracking_clouds import SkinnedSurface, facing_pose
 
 from handtrack.fit.crossing import CROSSING_SLACK_DEG, FingerCrossing
 from handtrack.fit.frame import FitSettings, fit_frame
 from handtrack.fit.init import shifted_fingers
+from handtrack.fit.tracker import Tracker, TrackerSettings
 from handtrack.io.hand_file import default_hand
 from handtrack.model.hand_model import HandModel
-from handtrack.model.names import PARAM_INDEX
+from handtrack.model.names import JOINT_NAMES, PARAM_INDEX
 from handtrack.model.variants import make_variant
 
 
@@ -85,3 +88,33 @@ def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():
     assert out[0.0][0] > 20.0
     assert out[1.0][0] < CROSSING_SLACK_DEG + 7.0
     assert out[1.0][1] > out[0.0][1]
+
+
+@pytest.mark.parametrize("pinned", [None, 0.97])
+def test_a_finger_curled_against_its_limit_is_escaped(pinned):
+    """An open hand tracked from a pose with the little finger curled fully (its PIP at
+    the 135 degree limit): the fit stays there (the finger hides in the palm from E2;
+    measured: little tip 74 mm off, confidence 0.95 against 0.99 before, above the
+    escape threshold). With ``escape_pinned`` the pinned PIP and the confidence's drop
+    relaunch the fit from shifted fingers: the little finger extends again (1.7 mm)."""
+    hand = default_hand()
+    model = HandModel.full(hand)
+    true = facing_pose(model)
+    _abd(true, "little", -10.0)
+    cloud = SkinnedSurface(model).cloud(true, n=6000, seed=2)
+    curled = true.copy()
+    curled[PARAM_INDEX["little_mcp_flex"]] = np.radians(45)
+    curled[PARAM_INDEX["little_pip_flex"]] = model.upper[PARAM_INDEX["little_pip_flex"]]
+    curled[PARAM_INDEX["little_dip_flex"]] = np.radians(60)
+    tracker = Tracker(hand, TrackerSettings(escape_pinned=pinned), viewpoint=(0, 0, 0))
+    tracker.start_from(true)
+    for _ in range(3):  # the recent confidences, of the open hand
+        tracker.step(cloud)
+    tracker.start_from(curled)
+    out = tracker.step(cloud)
+    tip = JOINT_NAMES.index("little_tip")
+    err = np.linalg.norm(out.joints[tip] - model.joints(true)[tip])
+    if pinned is None:
+        assert out.status == "tracked" and err > 40.0
+    else:
+        assert out.status == "escaped" and err < 5.0
