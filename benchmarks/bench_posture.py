@@ -31,7 +31,9 @@ term, :mod:`handtrack.fit.crossing`), so ``--seeds fresh3`` (81-82 per depth set
 stereo) are seeds run once, after it. They showed a little finger held curled against
 its PIP limit (stereo 81: the escape's ``escape_pinned``), W late after X (LSF 81) and
 false pinch_start/pinch_end pairs (a pinch passed through between ok and point: the
-transitions' ``min_hold``), so ``--seeds fresh4`` (91-92, 91) are run once after those:
+transitions' ``min_hold``), so ``--seeds fresh4`` (91-92, 91) are run once after those.
+The test seeds run again then showed N late on LSF 41 (the filter's near misses), so
+``--seeds fresh5`` (101-102, 101) are run once after that:
 
 * depth clouds, ``gestures`` script: seeds 41, 42, 43 (hands 0.9, 1.0, 1.1 times the
   default hand);
@@ -77,17 +79,18 @@ SETS = {
     "depth / gestures": dict(script="gestures", source="clouds", vocabulary="gestures",
                             hold=(16, 24), tuning={11: 0.9, 12: 1.0, 13: 1.1, 1: 1.0},
                             test={41: 0.9, 42: 1.0, 43: 1.1}, fresh={61: 0.95, 62: 1.05},
-                            fresh3={81: 0.93, 82: 1.07}, fresh4={91: 0.91, 92: 1.09}),
+                            fresh3={81: 0.93, 82: 1.07}, fresh4={91: 0.91, 92: 1.09},
+                            fresh5={101: 0.96, 102: 1.04}),
     "depth / lsf": dict(script=f"lsf:{PANGRAM}", source="clouds", vocabulary="lsf",
                         hold=(14, 20), abduction=2.0,
                         tuning={11: 0.92, 12: 1.08, 1: 1.0, 5: 1.0},
                         test={41: 0.92, 42: 1.08}, fresh={61: 0.95, 62: 1.05},
                         fresh2={71: 0.94, 72: 1.06}, fresh3={81: 0.96, 82: 1.04},
-                        fresh4={91: 0.93, 92: 1.07}),
+                        fresh4={91: 0.93, 92: 1.07}, fresh5={101: 0.97, 102: 1.03}),
     "stereo / gestures": dict(script="gestures", source="images", vocabulary="gestures",
                               hold=(10, 14), tuning={21: 1.05},
                               test={41: 0.95, 42: 1.05}, fresh={61: 1.0},
-                              fresh3={81: 0.97}, fresh4={91: 1.03}),
+                              fresh3={81: 0.97}, fresh4={91: 1.03}, fresh5={101: 0.95}),
 }
 #: rms change of every joint angle of each held posture (degrees): no hold is exactly a
 #: template's pose
@@ -103,7 +106,8 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.synth.labelled import synthesize_script
 
     scale = {**cfg["tuning"], **cfg["test"], **cfg.get("fresh", {}),
-             **cfg.get("fresh2", {}), **cfg.get("fresh3", {}), **cfg.get("fresh4", {})}[seed]
+             **cfg.get("fresh2", {}), **cfg.get("fresh3", {}), **cfg.get("fresh4", {}),
+             **cfg.get("fresh5", {})}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
            f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else "")
@@ -157,13 +161,15 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
-    ap.add_argument("--seeds", choices=("test", "tuning", "fresh", "fresh2", "fresh3", "fresh4"),
+    ap.add_argument("--seeds", choices=("test", "tuning", "fresh", "fresh2", "fresh3", "fresh4",
+                                         "fresh5"),
                     default="test",
                     help="the held-out test seeds (default), the tuning seeds, the fresh "
                     "seeds (61-62, 61: held out after the test seeds were looked at), or "
                     "fresh2 (LSF 71-72, after the letters pointing down were raised), or "
                     "fresh3 (81-82, 81: after the finger-crossing term), or fresh4 (91-92, "
-                    "91: after the pinned-finger escape and the transitions' min_hold)")
+                    "91: after the pinned-finger escape and the transitions' min_hold), or "
+                    "fresh5 (101-102, 101: after the filter's near misses)")
     ap.add_argument("--lsf-abduction", type=float, default=None, metavar="DEG",
                     help="the LSF set's finger abduction variation (default 2 degrees)")
     ap.add_argument("--only", choices=("gestures", "lsf", "stereo"), default=None,

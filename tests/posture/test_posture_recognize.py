@@ -98,3 +98,24 @@ def test_left_hand_postures_are_recognised(vocabulary):
     clf = PostureClassifier(voc, side="left")
     for name in voc.static_names:
         assert clf.classify(left.joints(voc.pose(name, side="left")))[0] == name, name
+
+
+def test_temporal_filter_near_misses_do_not_break_a_new_labels_row():
+    """LSF seeds 41 (N) and 81 (W): the tracked hold's features crossed a tolerance every
+    other frame, so the new letter, the nearest posture on every frame, was unknown on
+    every second one, never won 3 frames in a row, and the previous label stayed shown
+    for 6 frames of the hold. A near miss (unknown, the candidate still nearest) now
+    neither counts nor breaks the row; an unknown frame with another nearest does."""
+    f = TemporalFilter(min_frames=3)
+    for _ in range(4):
+        f.update("a")
+    out = [f.update("b"), f.update(UNKNOWN, nearest="b"), f.update("b"),
+           f.update(UNKNOWN, nearest="b"), f.update("b")]
+    assert out == ["a", "a", "a", "a", "b"]      # the third win, two near misses between
+    out = [f.update("c"), f.update("c"), f.update(UNKNOWN, nearest="a"), f.update("c")]
+    assert out == ["b", "b", "b", "b"]           # another posture nearest: the row restarts
+    # the label shown is not kept by near misses of its own: unknown comes in 3 frames
+    g = TemporalFilter(min_frames=3)
+    for _ in range(3):
+        g.update("a")
+    assert [g.update(UNKNOWN, nearest="a") for _ in range(3)] == ["a", "a", UNKNOWN]

@@ -19,7 +19,11 @@ tolerances off, or when the second best is within ``margin`` of the best
 * hysteresis: the label shown stays while its own ``nll`` is within
   ``hysteresis`` of the best and its score at least half ``min_score``;
 * minimum duration: a new label (``unknown`` included) replaces it only after
-  winning ``min_frames`` frames in a row.
+  winning ``min_frames`` frames in a row; a frame that is ``unknown`` only because
+  the new label, still the nearest posture, missed a threshold (``min_score``,
+  ``max_z``, ``margin``) neither counts nor breaks the row (a tracked hold whose
+  features cross a tolerance every other frame, from the fit's frame-to-frame
+  jitter, otherwise kept the previous letter shown through it).
 
 The filter is causal (it delays a change by ``min_frames - 1`` frames), so
 the same object serves a live tracking loop (:class:`GestureRecognizer`,
@@ -237,10 +241,15 @@ class TemporalFilter:
         self.current = UNKNOWN
         self._cand, self._count = None, 0
 
-    def update(self, raw: str, best: str | None = None) -> str:
+    def update(self, raw: str, best: str | None = None, nearest: str | None = None) -> str:
         """The filtered label after this frame's ``raw`` label (with hysteresis
-        toward the label shown) and ``best`` (without; default ``raw``)."""
+        toward the label shown), ``best`` (without; default ``raw``) and
+        ``nearest`` (the posture of least ``nll``, whether or not it passed the
+        thresholds; default None)."""
         best = raw if best is None else best
+        if best == UNKNOWN and nearest is not None and nearest == self._cand \
+                and nearest != self.current:
+            return self.current  # a near miss of the label on its way in: the row holds
         if best == self.current:
             self._cand, self._count = None, 0
         elif best == self._cand:
@@ -301,7 +310,11 @@ class GestureRecognizer:
         nll, fit = c.scores(x)
         cur = self.filter.current if self.filter.current != UNKNOWN else None
         raw, rs, best = c.decide_both(nll, fit, cur)
-        lab = self.filter.update(raw, best)
+        nearest = None
+        if np.isfinite(nll[0]):
+            b, _ = _best_two(nll, c.static_idx)
+            nearest = c.names[b] if b >= 0 else None
+        lab = self.filter.update(raw, best, nearest)
         score = 0.0 if lab == UNKNOWN or not np.isfinite(fit).all() else \
             float(fit[c.index[lab]])
         out = FrameLabel(f, lab, score, raw, rs)
