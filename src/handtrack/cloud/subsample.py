@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["spatial_subset", "voxel_subsample", "voxel_count"]
+__all__ = ["spatial_keys", "spatial_subset", "voxel_subsample", "voxel_count"]
 
-#: Quantum of the coordinates hashed by :func:`spatial_subset` (mm).
+#: Quantum of the coordinates hashed by :func:`spatial_keys` (mm).
 SUBSET_QUANTUM_MM = 1.0 / 64.0
 
 

@@ -45,7 +45,9 @@ joint error over a 30-frame tracking sequence, and over 18 fits from starts
   tracker of today (pair visibility, SGBM 3-way, region crops) the stereo
   harness (``bench_pipeline.py --harness``) measured 3.46 mm with 5000, 3.41
   with 3000, 3.57 with 2000, and the fit 16.6 / 12.9 / 11.8 ms a frame (the
-  depth camera's clouds, ~3000 points, 2.59 / 2.58 mm).
+  depth camera's clouds, ~3000 points, 2.59 / 2.58 mm), with the tracker's
+  random subsets; with the subsets chosen by position that followed
+  (:func:`handtrack.cloud.subsample.spatial_subset`), 3.57 mm at 3000.
 * ``ftol=1e-3`` with ``noise_stop``: final energies within 0.44 % of
   scipy's converged LM (``benchmarks/bench_fit.py`` table 2), 4.6
   evaluations per frame. The noise stop (E2's nearest points make the last
