@@ -40,7 +40,7 @@ from handtrack.cloud.subsample import spatial_subset
 from handtrack.fit.crossing import FingerCrossing
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
-from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples
+from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples, strided_subset
 from handtrack.fit.init import _skin_mask, global_pose_candidates, segment_hand, shifted_fingers
 from handtrack.fit.online_size import OnlineSizer, OnlineSizeSettings
 from handtrack.fit.recovery import Recovery, recovery_candidates
@@ -274,6 +274,10 @@ class FrameOutput:
         return self.status != "lost" and bool(np.all(np.isfinite(self.params)))
 
 
+#: Cloud points whose distance to the model gives the confidence's inlier fraction
+#: (all of them before: 10,000 on a stereo frame, 1.4 ms of the loop thread).
+CONFIDENCE_POINTS = 3000
+
 #: the four fingers' PIP flexion parameters
 _PIPS = np.array([PARAM_NAMES.index(f"{f}_pip_flex") for f in ("index", "middle", "ring",
                                                                "little")])
@@ -423,7 +427,12 @@ class Tracker:
         if len(points) == 0:
             return 0.0
         tol = self.settings.inlier_mm
-        d = model.distance(points, params)
+        # the inlier fraction from at most CONFIDENCE_POINTS of them (evenly strided: the
+        # frame's points are in the order of their spatial keys, so a random subset; its
+        # standard error ~0.003 at 0.97), the support from all of them
+        sub = points if len(points) <= CONFIDENCE_POINTS else \
+            points[strided_subset(len(points), CONFIDENCE_POINTS)]
+        d = model.distance(sub, params)
         inliers = float(np.mean(np.abs(d) < tol))
         mode = self.settings.confidence_visibility
         if mode == "auto":
