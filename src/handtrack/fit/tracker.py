@@ -21,7 +21,8 @@ Each frame:
    (:mod:`handtrack.fit.init`).
 
 The confidence of a fit is ``inliers * support`` in [0, 1]: the fraction of
-cloud points within ``inlier_mm`` of the model's surface times the fraction
+cloud points within ``inlier_mm`` of the model's surface (estimated on at most
+``CONFIDENCE_POINTS`` of them) times the fraction
 of the model's visible surface points (facing the cameras and hidden by no
 other part of the model) within ``2 inlier_mm`` of the cloud.
 The first says the cloud is explained, the second that the model is not
