@@ -92,6 +92,8 @@ SETS = {
                               test={41: 0.95, 42: 1.05}, fresh={61: 1.0},
                               fresh3={81: 0.97}, fresh4={91: 1.03}, fresh5={101: 0.95}),
 }
+#: The seed groups of ``SETS`` (``--seeds``), in the order they were made.
+SEED_GROUPS = ("tuning", "test", "fresh", "fresh2", "fresh3", "fresh4", "fresh5")
 #: rms change of every joint angle of each held posture (degrees): no hold is exactly a
 #: template's pose
 VARIATION_DEG = 5.0
@@ -105,9 +107,7 @@ def _prepare(cache: Path, name: str, cfg: dict, seed: int) -> tuple[Path, Path, 
     from handtrack.pipeline import track_sequence
     from handtrack.synth.labelled import synthesize_script
 
-    scale = {**cfg["tuning"], **cfg["test"], **cfg.get("fresh", {}),
-             **cfg.get("fresh2", {}), **cfg.get("fresh3", {}), **cfg.get("fresh4", {}),
-             **cfg.get("fresh5", {})}[seed]
+    scale = {s: v for g in SEED_GROUPS for s, v in cfg.get(g, {}).items()}[seed]
     abd = cfg.get("abduction", VARIATION_DEG)
     tag = (f"{cfg['script'].split(':')[0]}_{cfg['source']}_{seed}_h{cfg['hold'][0]}"
            f"_v{VARIATION_DEG:g}_s{scale:g}" + (f"_a{abd:g}t" if abd != VARIATION_DEG else "")
@@ -161,8 +161,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-stereo", action="store_true", help="skip the stereo set")
     ap.add_argument("--cache", default=os.path.expanduser("~/.cache/handtrack/bench_posture"),
                     help="where the sequences and the tracking outputs are kept")
-    ap.add_argument("--seeds", choices=("test", "tuning", "fresh", "fresh2", "fresh3", "fresh4",
-                                         "fresh5"),
+    ap.add_argument("--seeds", choices=SEED_GROUPS,
                     default="test",
                     help="the held-out test seeds (default), the tuning seeds, the fresh "
                     "seeds (61-62, 61: held out after the test seeds were looked at), or "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from term_checks import assert_term_jacobian
 from tracking_clouds import SkinnedSurface, facing_pose
 
 from handtrack.fit.crossing import CROSSING_SLACK_DEG, FingerCrossing
@@ -51,14 +52,9 @@ def test_crossing_jacobian_matches_finite_differences():
     _abd(a, "middle", -5.0)
     _abd(a, "ring", 8.0)
     _abd(a, "little", 20.0)  # both pairs crossed
-    r, J = term.residuals(model, a)
+    r, _ = term.residuals(model, a)
     assert np.all(r > 0)
-    eps = 1e-7
-    for k in range(26):
-        e = np.zeros(26)
-        e[k] = eps
-        fd = (term.residuals(model, a + e)[0] - term.residuals(model, a - e)[0]) / (2 * eps)
-        np.testing.assert_allclose(J[:, k], fd, atol=1e-6)
+    assert_term_jacobian(term, model, a, eps=1e-7, atol=1e-6)
 
 
 def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from term_checks import assert_term_jacobian
 from tracking_clouds import SkinnedSurface, smooth_motion
 
 from handtrack.fit.prior import TemporalPrior, default_sigma
@@ -17,14 +18,9 @@ def test_prior_residuals_are_deviations_in_sigmas_with_an_exact_jacobian():
     pred = model.zero_pose(translation=(0, 0, 400), rotvec=(0.1, 0.2, 0.3))
     a = pred + rng.normal(0, 0.05, 26)
     term = TemporalPrior(pred)
-    r, J = term.residuals(model, a)
+    r, _ = term.residuals(model, a)
     np.testing.assert_allclose(r, (a - pred) / default_sigma(26), rtol=1e-12)
-    eps = 1e-6
-    for k in range(26):
-        e = np.zeros(26)
-        e[k] = eps
-        fd = (term.residuals(model, a + e)[0] - term.residuals(model, a - e)[0]) / (2 * eps)
-        np.testing.assert_allclose(J[:, k], fd, atol=1e-6)
+    assert_term_jacobian(term, model, a, eps=1e-6, atol=1e-6)
 
 
 def test_prior_sees_the_same_rotation_across_a_full_turn():
