@@ -72,8 +72,8 @@ class FingerCrossing:
     def residuals(self, model, state, jacobian: bool = True):
         """Residuals (pairs,) and their Jacobian (pairs, P) wrt the full parameters."""
         a = model.pose(state).params
-        over = a[self._ulnar] - a[self._radial] - self.slack
-        r = np.maximum(over, 0.0) / self.sigma
+        over = self.crossing(a)
+        r = over / self.sigma
         if not jacobian:
             return r, None
         J = np.zeros((len(r), len(a)))
