@@ -10,7 +10,7 @@ from handtrack.imaging.bayer import demosaic
 from handtrack.stereo import scene
 from handtrack.stereo.pipeline import pair_to_cloud, rectify_raw
 from handtrack.stereo.rectify import rectify_pair, rectify_points
-from handtrack.stereo.roi import DEMOSAIC_MARGIN, pair_window
+from handtrack.stereo.roi import DEMOSAIC_MARGIN, crop_maps, pair_window
 
 
 @pytest.mark.parametrize("method", ["anisotropic_hq", "anisotropic", "bilinear",
@@ -165,3 +165,20 @@ def test_a_window_at_the_image_s_left_edge_keeps_its_first_columns(frame):
     P, _ = pair_to_cloud(raws[0], raws[1], left, right, method="sgbm", pair=pair, roi=w)
     xl = rectify_points(pair, project(left, P), "left")
     assert np.sum(xl[:, 0] < w.num_disp) > 100      # matched there (the wall), not dropped
+
+
+@pytest.mark.parametrize("rect, box, step", [((10, 20, 300, 250), (4, 6, 350, 300), 1),
+                                             ((-30, 1, 200, 299), (0, 0, 210, 300), 2),
+                                             ((0, 0, 400, 300), (100, 50, 300, 200), 3)])
+def test_cropped_maps_are_the_full_maps_shifted_into_the_crop(rect, box, step):
+    rng = np.random.default_rng(0)
+    xy = rng.integers(-32768, 32767, (300, 400, 2)).astype(np.int16)
+    frac = rng.integers(0, 1024, (300, 400)).astype(np.uint16)
+    got_xy, got_frac = crop_maps((xy, frac), rect, box, step)
+    x0, y0, x1, y1 = rect
+    cols = np.maximum(np.arange(x0, x1), 0)   # left of column 0: the first column's map
+    rows = np.arange(y0, y1, step)
+    want = xy[rows][:, cols].astype(np.int64) - np.array(box[:2])
+    np.testing.assert_array_equal(got_xy, np.clip(want, -32768, 32767))
+    np.testing.assert_array_equal(got_frac, frac[rows][:, cols])
+    assert got_xy.dtype == np.int16 and got_frac.dtype == np.uint16

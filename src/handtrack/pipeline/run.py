@@ -42,6 +42,9 @@ _STATUS = {"tracked": "tracked", "sized": "tracked",
            "init": "recovered", "reinit": "recovered", "escaped": "recovered",
            "lost": "lost", "empty": "empty", "dropped": "empty"}
 _MIN_POINTS = 50   # the tracker's: fewer points than this is an empty frame
+#: A sequence's frames read (PNGs decoded) ahead of the one being reconstructed, in
+#: a thread of their own (:class:`handtrack.stereo.prefetch.Prefetcher`).
+READ_AHEAD = 2
 
 
 @dataclass
@@ -337,7 +340,8 @@ class Tracking:
 
         src, tracker, margin = self.source, self.tracker, self.roi_margin_mm
         start, n = int(getattr(src, "start", 0)), int(src.frames)
-        with Prefetcher(self.reconstructor, src.frame, threaded=self.overlap) as pre:
+        with Prefetcher(self.reconstructor, src.frame, threaded=self.overlap,
+                        read_ahead=READ_AHEAD, frames=n) as pre:
             if start < n:
                 # the first frame (or the first after a resume) in the whole view
                 pre.submit(start, None)

@@ -99,20 +99,57 @@ class Prefetcher:
         frame number (a sequence on disk), not from a live stream.
     threaded : bool
         False: :meth:`result` does the work itself, in order (same results).
+    read_ahead : int
+        Threaded: frames read (files decoded) ahead of the one being
+        reconstructed, in a thread of their own, so that decoding, the
+        stereo and the caller's fits share the cores (reading needs no
+        region). 0: each frame is read by the reconstruction's thread.
+    frames : int, optional
+        The frames there are (``0 .. frames - 1``): none is read ahead past
+        the last.
     """
 
-    def __init__(self, rec, read, threaded: bool = True):
+    def __init__(self, rec, read, threaded: bool = True, read_ahead: int = 2,
+                 frames: int | None = None):
         self.rec = rec
         self.read = read
         self.threaded = threaded
-        self._pool = ThreadPoolExecutor(max_workers=1) if threaded else None
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="handtrack-stereo") \
+            if threaded else None
+        self.read_ahead = int(read_ahead) if threaded else 0
+        self.frames = frames
+        self._reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="handtrack-read") \
+            if self.read_ahead > 0 else None
+        self._reads = {}           # frame -> future of (input, ms)
+        self._next_read = None     # the next frame to read ahead
         self._jobs = {}
+
+    def _timed_read(self, frame):
+        t0 = time.perf_counter()
+        out = self.read(frame)
+        return out, (time.perf_counter() - t0) * 1e3
+
+    def _queue_reads(self, frame: int) -> None:
+        """Read ``frame`` and the ``read_ahead`` after it in the reader thread."""
+        if self._reader is None:
+            return
+        nxt = frame if self._next_read is None else max(self._next_read, frame)
+        last = frame + self.read_ahead
+        if self.frames is not None:
+            last = min(last, int(self.frames) - 1)
+        while nxt <= last:
+            if nxt not in self._reads:
+                self._reads[nxt] = self._reader.submit(self._timed_read, nxt)
+            nxt += 1
+        self._next_read = nxt
 
     def _run(self, frame, region) -> FrameJob:
         job = FrameJob(frame, region)
-        t0 = time.perf_counter()
-        job.input = self.read(frame)
-        job.timings["read"] = (time.perf_counter() - t0) * 1e3
+        fut = self._reads.pop(frame, None)
+        if fut is not None:
+            job.input, job.timings["read"] = fut.result()
+        else:
+            job.input, job.timings["read"] = self._timed_read(frame)
         images = getattr(job.input, "images", job.input)
         job.raws = self.rec.raws(images or {})
         job.points, job.colours = reconstruct_in(self.rec, job.raws, region, job.timings)
@@ -121,6 +158,7 @@ class Prefetcher:
     def submit(self, frame: int, region=None) -> None:
         """Start reconstructing ``frame`` in ``region`` (None: the whole view)."""
         if self._pool is not None:
+            self._queue_reads(frame)
             self._jobs[frame] = self._pool.submit(self._run, frame, region)
         else:
             self._jobs[frame] = (frame, region)
@@ -149,8 +187,13 @@ class Prefetcher:
             if self._pool is not None and not isinstance(job, _Done):
                 job.cancel()
         self._jobs.clear()
+        for fut in self._reads.values():
+            fut.cancel()
+        self._reads.clear()
         if self._pool is not None:
             self._pool.shutdown(wait=True)
+        if self._reader is not None:
+            self._reader.shutdown(wait=True)
 
     def __enter__(self):
         return self
