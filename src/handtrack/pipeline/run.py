@@ -215,7 +215,7 @@ class Tracking:
                  viewpoint=None, keep_input: bool = True, reconstructor=None,
                  unit: str = "mm", full_frame: bool = False, overlap: bool = True,
                  roi_margin_mm: float = 25.0, disparity_options: dict | None = None,
-                 roi_row_step: int = 2, **settings_kw):
+                 roi_row_step: int | None = None, **settings_kw):
         self.source = open_source(source, kind, unit)
         self.settings = make_settings(settings, **settings_kw)
         self.hand, self.hand_name = _hand(hand, self.source)
@@ -465,9 +465,10 @@ def track(source, hand=None, settings: TrackerSettings | None = None, **kwargs) 
         Margin around the predicted hand's surface (mm), on top of its motion.
     disparity_options : dict, optional
         Extra keyword arguments of the disparity backend (SGBM ``mode``...).
-    roi_row_step : int
+    roi_row_step : int or None
         Images, out of ``full_frame``: keep the points of every
-        ``roi_row_step``-th rectified row (keyword). The region is matched on
+        ``roi_row_step``-th rectified row (keyword; None: 2 for a rig of one
+        pair, 3 for more, :func:`handtrack.stereo.sequence.region_row_step_for`). The region is matched on
         those rows only (half the matching for 2), the whole views the loop
         needs keep their points of the same rows (one density for the
         tracker). Measured from the same states on the 8-sequence stereo
@@ -490,7 +491,8 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
                    progress: bool | None = None, sinks=(), resume: bool = False,
                    unit: str = "mm", on_frame=None, full_frame: bool = False,
                    overlap: bool = True, roi_margin_mm: float = 25.0,
-                   disparity_options: dict | None = None, roi_row_step: int = 2) -> dict:
+                   disparity_options: dict | None = None,
+                   roi_row_step: int | None = None) -> dict:
     """Track every frame of a sequence and write the results into ``out``.
 
     Writes ``joints.csv``, ``poses.csv``, ``summary.json`` and ``hand.yaml``

@@ -44,7 +44,24 @@ STAGES = ("read", "colour", "rectify", "disparity", "cloud")
 #: frame in the region).
 RIG_SGBM_MODE = "3way"
 
-__all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE"]
+#: The region's row step by the rig's number of pairs (more pairs: 3), when
+#: :class:`SequenceReconstructor` is given ``region_row_step=None``. The tracker fits
+#: at most 10,000 points: one pair's window at 1 row in 2 gives it 12,000-19,000
+#: (1 in 3 cost 0.5 mm on the 2-camera harness), the 3-camera rig's two windows at 1
+#: in 2 24,000-39,000, of which it dropped 60 %. At 1 in 3 (in-process A/B on the
+#: 4 benchmark sequences of 60 frames, 3 cameras, bench_pipeline's code): 102 -> 80
+#: ms of CPU a frame, 17.2 -> 21.9 frames/s, mean error 3.42 -> 3.47 mm.
+REGION_ROW_STEPS = {1: 2}
+MANY_PAIRS_ROW_STEP = 3
+
+__all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE",
+           "REGION_ROW_STEPS", "region_row_step_for"]
+
+
+def region_row_step_for(n_pairs: int) -> int:
+    """The default region row step of a rig of ``n_pairs`` stereo pairs
+    (:data:`REGION_ROW_STEPS`)."""
+    return REGION_ROW_STEPS.get(int(n_pairs), MANY_PAIRS_ROW_STEP)
 
 
 def read_image(path, bayer: str | None) -> np.ndarray | None:
@@ -93,11 +110,12 @@ class SequenceReconstructor:
         Extra keyword arguments of the disparity backend. For SGBM the mode
         defaults to ``'3way'`` (:data:`RIG_SGBM_MODE`); ``{'mode': 'sgbm'}``
         gives OpenCV's 5-direction mode.
-    region_row_step : int
+    region_row_step : int or None
         In a region (:meth:`reconstruct` with ``region``), reconstruct every
         ``region_row_step``-th rectified row only
         (:attr:`handtrack.stereo.roi.PairWindow.row_step`); the whole view
-        always uses every row.
+        always uses every row. None: by the rig's pairs
+        (:func:`region_row_step_for`: 2 for one pair, 3 for more).
     keep_behind : bool
         False: in a region, the points behind its farthest depth are not
         kept (:func:`handtrack.stereo.roi.pair_window`).
@@ -116,7 +134,7 @@ class SequenceReconstructor:
                  depth_range_mm: tuple[float, float] = (250.0, 1000.0),
                  colour_filter: ColourFilter | None = None,
                  merge_voxel_mm: float | None = None, disparity_options: dict | None = None,
-                 region_row_step: int = 1, keep_behind: bool = True,
+                 region_row_step: int | None = 1, keep_behind: bool = True,
                  pair_threads: bool = True):
         self.seq = seq
         self.pair_threads = bool(pair_threads)
@@ -128,7 +146,6 @@ class SequenceReconstructor:
         if method == "sgbm":
             disparity_options = {"mode": RIG_SGBM_MODE, **(disparity_options or {})}
         self.disparity_options = disparity_options
-        self.region_row_step = int(region_row_step)
         self.keep_behind = bool(keep_behind)
         where = getattr(seq, "yaml_path", None)
         if not seq.cameras:
@@ -149,6 +166,8 @@ class SequenceReconstructor:
             self.pairs.append((ca, cb, cached_rectify_pair(ca, cb), turn))
         if not self.pairs:
             raise InputError("needs at least one stereo pair of cameras", where, "stereo_pairs")
+        self.region_row_step = region_row_step_for(len(self.pairs)) \
+            if region_row_step is None else int(region_row_step)
 
     def __getstate__(self):
         state = dict(self.__dict__)
