@@ -66,20 +66,3 @@ def test_a_frame_that_cannot_be_read_raises_in_the_caller_at_its_turn():
         pre.submit(3, None)
         with pytest.raises(OSError, match="frame 2"):
             pre.result(2)
-
-
-def test_opencv_runs_one_thread_while_the_prefetcher_is_open_and_is_restored_after():
-    import cv2
-
-    before = cv2.getNumThreads()
-    cv2.setNumThreads(3)
-    try:
-        with Prefetcher(_Rec(), _reader([]), frames=2) as pre:
-            assert cv2.getNumThreads() == 1
-            pre.submit(0, None)
-            pre.result(0)
-        assert cv2.getNumThreads() == 3
-        with Prefetcher(_Rec(), _reader([]), threaded=False):
-            assert cv2.getNumThreads() == 3          # in order: OpenCV's pool is the only one
-    finally:
-        cv2.setNumThreads(before)

@@ -24,7 +24,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 __all__ = ["FrameJob", "Prefetcher"]
@@ -108,18 +107,10 @@ class Prefetcher:
     frames : int, optional
         The frames there are (``0 .. frames - 1``): none is read ahead past
         the last.
-    opencv_threads : int or None
-        Threaded: OpenCV's thread count while the prefetcher is open
-        (``cv2.setNumThreads``, process-wide; restored by :meth:`close`). 1
-        by default: the reader, the stereo and the caller's fits already keep
-        two cores busy, and OpenCV's own pool for SGBM only added its
-        overhead (in-process A/B, 8 runs of 60 frames, 2 cameras: 60.1 -> 56.0
-        ms of CPU a frame, 28.8 -> 30.8 frames/s; 3 cameras 93.8 -> 90.1 ms;
-        the same disparities). None: left as it is.
     """
 
     def __init__(self, rec, read, threaded: bool = True, read_ahead: int = 2,
-                 frames: int | None = None, opencv_threads: int | None = 1):
+                 frames: int | None = None):
         self.rec = rec
         self.read = read
         self.threaded = threaded
@@ -132,10 +123,6 @@ class Prefetcher:
         self._reads = {}           # frame -> future of (input, ms)
         self._next_read = None     # the next frame to read ahead
         self._jobs = {}
-        self._cv_threads = None    # OpenCV's thread count before, to restore
-        if threaded and opencv_threads is not None:
-            self._cv_threads = cv2.getNumThreads()
-            cv2.setNumThreads(int(opencv_threads))
 
     def _timed_read(self, frame):
         t0 = time.perf_counter()
@@ -207,9 +194,6 @@ class Prefetcher:
             self._pool.shutdown(wait=True)
         if self._reader is not None:
             self._reader.shutdown(wait=True)
-        if self._cv_threads is not None:
-            cv2.setNumThreads(self._cv_threads)
-            self._cv_threads = None
 
     def __enter__(self):
         return self
