@@ -121,3 +121,22 @@ def test_resume_takes_the_sequence_by_another_path(depth_seq, tmp_path, monkeypa
                                     "--resume", "--max-iter", "10"])
     assert res.exit_code == 0, res.output
     assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+
+def test_states_are_saved_after_the_first_frame_then_at_most_every_interval(tmp_path):
+    import pickle
+    import types
+
+    from handtrack.pipeline.resume import Checkpoints
+
+    now = [0.0]
+    cp = Checkpoints(tmp_path, every_s=0.5, clock=lambda: now[0])
+    tracker = types.SimpleNamespace(hand=None, note="state")
+    saved = []
+    for frame in range(10):
+        now[0] = 0.2 * frame                  # 5 frames a second
+        saved.append(cp.after(frame, tracker))
+    # frames 0, 3 (0.6 s), 6 (1.2 s), 9 (1.8 s)
+    assert [f for f, s in enumerate(saved) if s] == [0, 3, 6, 9] and cp.saved == 4
+    raw = pickle.loads((tmp_path / "tracker_state.pkl").read_bytes())
+    assert raw["frame"] == 9 and raw["tracker"]["note"] == "state"

@@ -1,15 +1,18 @@
 """Resuming a ``handtrack track`` run that was stopped (killed, Ctrl-C, a crash).
 
 A run writes, after each frame, its rows to ``joints.csv`` and ``poses.csv``
-(appended and flushed, :class:`~handtrack.pipeline.sinks.ResultsWriter`) and
-then the tracker's state to ``OUT/tracker_state.pkl`` (:func:`save_checkpoint`:
-a pickle of the tracker's attributes but those rebuilt from its hand (the
-models) and those of a single frame, written atomically: about 35 kB and
-0.4 ms a frame, against 160 kB and 6 ms for the whole tracker on this
-machine's disk). :func:`prepare_resume` makes the folder whole again (a line
-cut by the kill, the rows of a frame written after the last saved state) and
-gives the frame to go on from and the tracker as it was after the frame
-before, so a resumed run computes exactly what an uninterrupted one would:
+(appended and flushed, :class:`~handtrack.pipeline.sinks.ResultsWriter`) and,
+after the first frame and then at most :data:`CHECKPOINT_EVERY_S` apart, the
+tracker's state to ``OUT/tracker_state.pkl`` (:class:`Checkpoints`,
+:func:`save_checkpoint`: a pickle of the tracker's attributes but those rebuilt
+from its hand (the models) and those of a single frame, written atomically:
+about 35 kB and 1.1 ms of the tracking loop's wall time, against 160 kB and 6
+ms for the whole tracker on this machine's disk; after every frame that was
+6 % of a 2-camera frame). :func:`prepare_resume` makes the folder whole again
+(a line cut by the kill, the rows of the frames written after the last saved
+state, which are tracked again) and gives the frame to go on from and the
+tracker as it was after the frame before, so a resumed run computes exactly
+what an uninterrupted one would:
 the previous poses and their velocity, the E2 surface samples, the recent
 confidences, the lost flag, the size estimate, and the random generator of
 the point subsets are all part of that state.
@@ -24,6 +27,7 @@ import csv
 import json
 import os
 import pickle
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,11 +35,15 @@ import numpy as np
 from handtrack.errors import InputError
 from handtrack.io.atomic import atomic_write_bytes
 
-__all__ = ["STATE_FILE", "save_checkpoint", "load_checkpoint", "prepare_resume", "Resume"]
+__all__ = ["STATE_FILE", "CHECKPOINT_EVERY_S", "Checkpoints", "save_checkpoint",
+           "load_checkpoint", "prepare_resume", "Resume"]
 
 #: The tracker's state after the last finished frame, in the output folder.
 STATE_FILE = "tracker_state.pkl"
 _VERSION = 2
+#: Seconds (wall) between two saved states of a run: a run killed loses at most this
+#: much tracking, which a resumed run redoes (the same results).
+CHECKPOINT_EVERY_S = 0.5
 #: summary.json's fields that must be the same for a run to be resumed.
 _SAME = ("sequence", "source", "stereo_method", "hand", "unit", "settings")
 #: Tracker attributes not saved: the models (rebuilt from its hand by ``_build``) and
@@ -62,6 +70,35 @@ def save_checkpoint(out, frame: int, tracker) -> Path:
     data = pickle.dumps({"version": _VERSION, "frame": int(frame),
                          "tracker": _tracker_state(tracker)}, protocol=pickle.HIGHEST_PROTOCOL)
     return atomic_write_bytes(Path(out) / STATE_FILE, data)
+
+
+class Checkpoints:
+    """Saves a run's tracker state after its first frame, then at most every ``every_s``.
+
+    Parameters
+    ----------
+    out : path
+        The run's output folder.
+    every_s : float
+        Seconds of wall time between two saves (0: after every frame).
+    clock : callable
+        Seconds, monotonic (``time.monotonic``; a test gives its own).
+    """
+
+    def __init__(self, out, every_s: float = CHECKPOINT_EVERY_S, clock=time.monotonic):
+        self.out, self.every_s, self.clock = Path(out), float(every_s), clock
+        self._last = None
+        self.saved = 0
+
+    def after(self, frame: int, tracker) -> bool:
+        """The tracker has finished ``frame``: save its state when it is time (True)."""
+        now = self.clock()
+        if self._last is not None and now - self._last < self.every_s:
+            return False
+        save_checkpoint(self.out, frame, tracker)
+        self._last = now
+        self.saved += 1
+        return True
 
 
 def load_checkpoint(out) -> dict | None:

@@ -499,11 +499,12 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
     Writes ``joints.csv``, ``poses.csv``, ``summary.json`` and ``hand.yaml``
     (:class:`~handtrack.pipeline.sinks.ResultsWriter`: each frame's rows
     appended and flushed as it is tracked, summary.json at the start with
-    ``complete: false`` and at the end), and after each frame the tracker's
-    state (``tracker_state.pkl``, :mod:`handtrack.pipeline.resume`): a run
-    stopped in any way (an error, Ctrl-C, SIGKILL) keeps every finished
-    frame, and ``resume=True`` goes on from the next one with the results an
-    uninterrupted run gives.
+    ``complete: false`` and at the end), and after the first frame and then
+    at most every half second the tracker's state (``tracker_state.pkl``,
+    :mod:`handtrack.pipeline.resume`): a run stopped in any way (an error,
+    Ctrl-C, SIGKILL) keeps every finished frame on disk, and ``resume=True``
+    goes on from the frame after the last saved state (the frames after it
+    are tracked again) with the results an uninterrupted run gives.
 
     Parameters
     ----------
@@ -548,7 +549,7 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
         ``main_thread_cpu_ms_per_frame``, ``frames_in_region``, ``full_frame``.
     """
     from handtrack.pipeline.outputs import check_output_folder
-    from handtrack.pipeline.resume import STATE_FILE, prepare_resume, save_checkpoint
+    from handtrack.pipeline.resume import STATE_FILE, Checkpoints, prepare_resume
     from handtrack.pipeline.sinks import ResultsWriter
     from handtrack.pipeline.sources import SequenceSource
     from handtrack.progress import Progress, log_every
@@ -570,12 +571,13 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
         info["resumed_from"] = res.start
     with ResultsWriter(out, hand=run.hand, info=info, resume=resume) as writer:
         recent = []                       # the last frames' stage times, for the progress line
+        checkpoints = Checkpoints(out)
         with Progress(src.frames, "tracking", enabled=progress, done=src.start,
                       log_every=log_every()) as prog:
             try:
                 for r in run:
                     writer.write(r)
-                    save_checkpoint(out, r.frame, run.tracker)
+                    checkpoints.after(r.frame, run.tracker)
                     for sink in sinks:
                         sink.write(r)
                     recent = (recent + [r.timings])[-30:]
