@@ -66,9 +66,22 @@ def _random_poses(model, n, seed):
     return rng.uniform(lo, hi, size=(n, model.n_params))
 
 
+def _hand(side, cup):
+    from handtrack.model.hand import HandMeasurements
+
+    h = default_hand(side)
+    extra = {"palm_cup_ring": 0.1, "palm_cup_little": 0.2} if cup else {}
+    return HandMeasurements(h.rest_joints, h.segment_radius, h.palm_thickness, h.side,
+                            extra=extra)
+
+
+@pytest.mark.parametrize("cup", [False, True])
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_round_trip_reproduces_the_model_joints(tmp_path, side):
-    model = HandModel.full(default_hand(side))
+def test_round_trip_reproduces_the_model_joints(tmp_path, side, cup):
+    # a palm that cups: ring_cmc and little_cmc joints carry the metacarpals' turn
+    model = HandModel.full(_hand(side, cup))
+    names = bvh_skeleton(model)[0]
+    assert ("little_cmc" in names and "ring_cmc" in names) == cup
     A = _random_poses(model, 12, seed=1 if side == "right" else 2)
     A[0, 3:6] = [0.0, np.pi / 2, 0.0]          # gimbal lock of ZXY at the root
     A[4] = np.nan                              # a frame not fitted: holds frame 3

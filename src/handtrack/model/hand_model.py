@@ -139,8 +139,9 @@ class HandModel:
         m = self.arch
         a = np.ascontiguousarray(params, dtype=np.float64).reshape(m.n_params)
         Rb, cb, tw, C, A = kernels.pose_arrays(a, m.bone_parent, m.bone_origin, m.bone_dofs,
-                                               m.dof_axis, m.mirror, m.ell_bone, m.ell_center,
-                                               m.ell_axes)
+                                               m.dof_axis, m.mirror, m.bone_cup, m.cup_gain,
+                                               m.cup_axis, m.cup_pivot, m.ell_bone,
+                                               m.ell_center, m.ell_axes)
         return PoseState(a, Rb, cb, tw, C, A)
 
     def joints(self, params) -> np.ndarray:

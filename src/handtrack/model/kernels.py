@@ -74,8 +74,15 @@ def rotvec_to_matrix_and_jacobian(r):
 
 
 @njit(cache=True, nogil=True)
-def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror):
+def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, bone_cup,
+            cup_gain, cup_axis, cup_pivot):
     """Bone poses and parameter twists for one pose.
+
+    A bone with ``bone_cup[b] = a >= 0`` first turns, with everything below
+    it, by ``cup_gain[b] * params[a]`` about ``cup_axis[b]`` (rest frame)
+    through ``cup_pivot[b]`` (rest position, a point of its parent), then by
+    its own angles about its origin: parameter ``a``'s twist is the sum of
+    both turns' (a coupled joint, the palm's cupping).
 
     Returns
     -------
@@ -121,18 +128,40 @@ def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror):
             cb[b, i] = cb[p, i]
             for j in range(3):
                 cb[b, i] += M[i, j] * (bone_origin[b, j] - bone_origin[p, j])
+        a = bone_cup[b]
+        if a >= 0:  # the coupled turn about the pivot, before the bone's own angles
+            g = cup_gain[b]
+            ax = cup_axis[b]
+            pw = np.empty(3)
+            for i in range(3):
+                pw[i] = cb[p, i]
+                for j in range(3):
+                    pw[i] += M[i, j] * (cup_pivot[b, j] - bone_origin[p, j])
+            w = (sgn * g) * (M @ ax)
+            tw[a, 0] += w[0]
+            tw[a, 1] += w[1]
+            tw[a, 2] += w[2]
+            tw[a, 3] += -(w[1] * pw[2] - w[2] * pw[1])
+            tw[a, 4] += -(w[2] * pw[0] - w[0] * pw[2])
+            tw[a, 5] += -(w[0] * pw[1] - w[1] * pw[0])
+            M = M @ _rotation(ax[0], ax[1], ax[2], g * params[a])
+            for i in range(3):
+                cb[b, i] = pw[i]
+                for j in range(3):
+                    cb[b, i] += M[i, j] * (bone_origin[b, j] - cup_pivot[b, j])
         for k in range(bone_dofs.shape[1]):
             a = bone_dofs[b, k]
             if a < 0:
                 continue
             ax = dof_axis[a]
             w = sgn * (M @ ax)
-            tw[a, 0] = w[0]
-            tw[a, 1] = w[1]
-            tw[a, 2] = w[2]
-            tw[a, 3] = -(w[1] * cb[b, 2] - w[2] * cb[b, 1])
-            tw[a, 4] = -(w[2] * cb[b, 0] - w[0] * cb[b, 2])
-            tw[a, 5] = -(w[0] * cb[b, 1] - w[1] * cb[b, 0])
+            # added: a cupping bone's own flexion carries its coupled turn's twist too
+            tw[a, 0] += w[0]
+            tw[a, 1] += w[1]
+            tw[a, 2] += w[2]
+            tw[a, 3] += -(w[1] * cb[b, 2] - w[2] * cb[b, 1])
+            tw[a, 4] += -(w[2] * cb[b, 0] - w[0] * cb[b, 2])
+            tw[a, 5] += -(w[0] * cb[b, 1] - w[1] * cb[b, 0])
             M = M @ _rotation(ax[0], ax[1], ax[2], params[a])
         Rb[b] = M
     return Rb, cb, tw
@@ -416,15 +445,16 @@ def metaball(points, C, A, H, links, ell_params, tw, blend, want_jac, P, kind=0)
 # ---------------------------------------------------------------------------
 
 @njit(cache=True, nogil=True)
-def pose_arrays(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, ell_bone,
-                ell_center, ell_axes):
+def pose_arrays(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, bone_cup,
+                cup_gain, cup_axis, cup_pivot, ell_bone, ell_center, ell_axes):
     """:func:`forward` and :func:`world_ellipsoids` in one call.
 
     Returns
     -------
     Rb (B, 3, 3), cb (B, 3), tw (P, 6), C (E, 3), A (E, 3, 3)
     """
-    Rb, cb, tw = forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror)
+    Rb, cb, tw = forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror,
+                         bone_cup, cup_gain, cup_axis, cup_pivot)
     C, A = world_ellipsoids(ell_bone, ell_center, ell_axes, bone_origin, Rb, cb)
     return Rb, cb, tw, C, A
 

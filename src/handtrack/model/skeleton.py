@@ -38,6 +38,13 @@ give its own ``thumb_pronation_deg`` (optional; default
 :data:`THUMB_PRONATION_DEG`; 0 with ``thumb_cmc_conjunct_deg: 0`` is the
 finger-like thumb of the report).
 
+The palm may cup (optional, off by default: the report's palm is rigid): a
+``hand.yaml`` with ``palm_cup_ring`` / ``palm_cup_little`` (:func:`palm_cup`)
+turns the ring and little fingers, with their MCP flexion, about their
+metacarpals' CMC joints (:data:`CMC_FRACTION` of the way from the wrist to
+the MCP, about the metacarpal's flexion axis) by that many degrees per degree:
+a coupled joint, no added DOF (:func:`handtrack.model.kernels.forward`).
+
 This module builds the three models of the report: the full 26-DOF hand
 (16 ellipsoids, report 3.1-3.2), the 9-DOF glove and the 6-DOF single
 ellipsoid (report 3.5).
@@ -104,6 +111,36 @@ def thumb_angles(hand) -> tuple[float, float]:
     return out[0], out[1]
 
 
+#: The palm's cupping: degrees of flexion of the ring and little metacarpals at
+#: their carpometacarpal (CMC) joints per degree of their finger's MCP flexion
+#: (a fist cups the palm's ulnar side; the index and middle metacarpals hardly
+#: move). A ``hand.yaml`` may give its own ``palm_cup_ring`` and
+#: ``palm_cup_little`` (optional; 0 and 0 is the report's rigid palm).
+PALM_CUP = {"ring": 0.0, "little": 0.0}
+#: Where the ring and little CMC joints lie: this fraction of the way from the
+#: wrist to the finger's MCP (the carpus is about a quarter of the palm's length).
+CMC_FRACTION = 0.25
+
+
+def palm_cup(hand) -> dict:
+    """The ring and little metacarpals' flexion per degree of MCP flexion for
+    ``hand``: its optional ``hand.yaml`` fields ``palm_cup_ring`` and
+    ``palm_cup_little`` (0 to 0.5), else :data:`PALM_CUP`."""
+    extra = getattr(hand, "extra", None) or {}
+    out = {}
+    for f, default in PALM_CUP.items():
+        key = f"palm_cup_{f}"
+        v = extra.get(key, default)
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{key} must be a number (degrees per degree), got {v!r}") from None
+        if not 0.0 <= v <= 0.5:
+            raise ValueError(f"{key} must be within 0..0.5 degrees per degree, got {v:g}")
+        out[f] = v
+    return out
+
+
 def _pronated(frame, degrees: float):
     """``frame`` (columns x, y, z) turned about x by ``degrees`` toward ``z x x``."""
     p = np.radians(degrees)
@@ -153,6 +190,16 @@ class ArticulatedModel:
         True for a left hand (``S = diag(1, 1, -1)``).
     blend : float
         Metaball blend scale ``s`` (mm).
+    bone_cup : ndarray of int, shape (B,)
+        The parameter (one of the bone's own) whose angle, times
+        ``cup_gain``, first turns the bone and everything below it about
+        ``cup_axis`` through ``cup_pivot`` (the palm's cupping: a ring or
+        little metacarpal flexing at its CMC with the finger's MCP); -1: none.
+    cup_gain : ndarray, shape (B,)
+    cup_axis : ndarray, shape (B, 3)
+        Rest-frame unit axis of the coupled turn.
+    cup_pivot : ndarray, shape (B, 3)
+        Rest position of a point on that axis (a point of the parent bone).
     """
 
     param_names: tuple
@@ -174,6 +221,22 @@ class ArticulatedModel:
     joint_rest: np.ndarray
     mirror: bool = False
     blend: float = DEFAULT_BLEND_MM
+    bone_cup: np.ndarray | None = None
+    cup_gain: np.ndarray | None = None
+    cup_axis: np.ndarray | None = None
+    cup_pivot: np.ndarray | None = None
+
+    def __post_init__(self):
+        B = len(self.bone_names)
+        if self.bone_cup is None:
+            self.bone_cup = np.full(B, -1, dtype=np.int64)
+            self.cup_gain = np.zeros(B)
+            self.cup_axis = np.zeros((B, 3))
+            self.cup_pivot = np.zeros((B, 3))
+        for b in np.flatnonzero(self.bone_cup >= 0):
+            if int(self.bone_cup[b]) not in [int(a) for a in self.bone_dofs[b]]:
+                raise ValueError(f"bone {self.bone_names[b]}: a coupled turn must be driven "
+                                 "by one of the bone's own angles")
 
     @property
     def n_params(self) -> int:
@@ -238,7 +301,7 @@ def _palm_ellipsoid(hand: HandMeasurements):
 
 def _finish(param_names, lower, upper, bone_names, parent, origin, bone_dofs, dof_axis,
             ell_bone, ell_center, ell_axes, ell_half, links, joint_bone, joint_rest,
-            mirror, blend):
+            mirror, blend, cup=None):
     """Assemble an :class:`ArticulatedModel`, deriving the per-ellipsoid parameter lists."""
     n_b = len(bone_names)
     bone_params = []
@@ -265,6 +328,9 @@ def _finish(param_names, lower, upper, bone_names, parent, origin, bone_dofs, do
         ell_links=ell_links, ell_params=ell_params, bone_params=bone_table,
         joint_bone=np.asarray(joint_bone, np.int64), joint_rest=np.asarray(joint_rest, float),
         mirror=bool(mirror), blend=float(blend),
+        **({} if cup is None else dict(
+            bone_cup=np.asarray(cup[0], np.int64), cup_gain=np.asarray(cup[1], float),
+            cup_axis=np.asarray(cup[2], float), cup_pivot=np.asarray(cup[3], float))),
     )
 
 
@@ -368,10 +434,25 @@ def build_full_model(hand: HandMeasurements, blend: float = DEFAULT_BLEND_MM,
             links[e] = chains + [x for x in (0, 16, 17) if x != e]
         for b in chains:
             links[b] = links[b] + [16, 17]
+    # the palm's cupping: the ring and little fingers turn about their metacarpals' CMC
+    n_b = len(bone_names)
+    cup = (np.full(n_b, -1, dtype=np.int64), np.zeros(n_b), np.zeros((n_b, 3)),
+           np.zeros((n_b, 3)))
+    wrist = rest[JOINT_INDEX["wrist"]]
+    for finger, gain in palm_cup(hand).items():
+        if gain <= 0.0:
+            continue
+        b = bone_names.index(f"{finger}_prox")
+        mcp = rest[JOINT_INDEX[f"{finger}_mcp"]]
+        pivot = wrist + CMC_FRACTION * (mcp - wrist)
+        cup[0][b] = PARAM_INDEX[f"{finger}_mcp_flex"]
+        cup[1][b] = gain
+        cup[2][b] = _bone_frame(pivot, mcp)[:, 1]  # the metacarpal's flexion axis
+        cup[3][b] = pivot
     lower, upper = default_limits() if limits is None else limits
     return _finish(PARAM_NAMES, lower, upper, bone_names, parent, origin, bone_dofs, dof_axis,
                    ell_bone, ell_center, ell_axes, ell_half, links, joint_bone, rest,
-                   hand.side == "left", blend)
+                   hand.side == "left", blend, cup)
 
 
 GLOVE_PARAM_NAMES = ("tx", "ty", "tz", "rx", "ry", "rz", "fingers_flex", "thumb_flex",

@@ -9,7 +9,10 @@ millimetres:
   (``thumb_cmc thumb_mcp thumb_ip``, ``index_mcp index_pip index_dip``, ...,
   the shared joint names), 3 channels ``Zrotation Xrotation Yrotation``;
 * the fingertips are the ``End Site`` of each chain's last joint
-  (``thumb_ip``'s end site is ``thumb_tip``, ``index_dip``'s is ``index_tip``).
+  (``thumb_ip``'s end site is ``thumb_tip``, ``index_dip``'s is ``index_tip``);
+* a hand whose palm cups (``palm_cup_ring`` / ``palm_cup_little`` in its
+  hand.yaml) has a joint ``ring_cmc`` / ``little_cmc`` at the metacarpal's
+  pivot between the wrist and that finger's MCP, turned by the coupled angle.
 
 A joint's channels give its rotation relative to its parent,
 ``R = Rz(z) Rx(x) Ry(y)`` (degrees), and world positions follow the usual
@@ -86,55 +89,89 @@ class Bvh:
 
 # --- writing ---------------------------------------------------------------------------
 
+def _nodes(model):
+    """The BVH joints of a full model: ``(name, parent node, bone, cup)`` each, in
+    order (parents first). A bone that cups (``arch.bone_cup``) hangs from a
+    joint of its own at its pivot, ``ring_cmc`` or ``little_cmc``, whose
+    rotation is the coupled turn (``cup`` True)."""
+    arch = model.arch
+    try:
+        names = [_BONE_JOINT[b] for b in arch.bone_names]
+    except KeyError as exc:
+        raise ValueError(f"BVH export needs the full hand model; bone {exc} unknown") from None
+    nodes, node_of = [], {}
+    for b, name in enumerate(names):
+        p = int(arch.bone_parent[b])
+        parent = -1 if p < 0 else node_of[p]
+        if arch.bone_cup[b] >= 0:
+            nodes.append((name.split("_")[0] + "_cmc", parent, b, True))
+            parent = len(nodes) - 1
+        node_of[b] = len(nodes)
+        nodes.append((name, parent, b, False))
+    return nodes
+
+
 def bvh_skeleton(model):
     """The BVH hierarchy of a full hand model.
 
     Returns
     -------
     names : list of str
-        BVH joint name of each bone (model bone order).
-    parents : ndarray of int, shape (B,)
-    offsets : ndarray, shape (B, 3)
-        Rest offset of each bone's origin from its parent's (root: 0), mirrored
-        for a left hand (mm).
+        BVH joint names: each bone's (model bone order), with ``ring_cmc`` /
+        ``little_cmc`` before a finger whose palm cups (its CMC pivot).
+    parents : ndarray of int, shape (N,)
+    offsets : ndarray, shape (N, 3)
+        Rest offset of each joint from its parent (root: 0), mirrored for a
+        left hand (mm).
     ends : dict of int to (str, ndarray (3,))
-        For each bone ending a chain: the tip joint's name and its offset.
+        For each joint ending a chain: the tip joint's name and its offset.
     """
     arch = model.arch
-    try:
-        names = [_BONE_JOINT[b] for b in arch.bone_names]
-    except KeyError as exc:
-        raise ValueError(f"BVH export needs the full hand model; bone {exc} unknown") from None
+    nodes = _nodes(model)
     S = np.diag([1.0, 1.0, -1.0]) if arch.mirror else np.eye(3)
-    parents = np.asarray(arch.bone_parent, dtype=np.int64)
-    offsets = np.zeros((len(names), 3))
-    for b in range(1, len(names)):
-        offsets[b] = S @ (arch.bone_origin[b] - arch.bone_origin[parents[b]])
+
+    def rest_point(k):  # where joint k sits in the rest hand
+        _, _, b, cup = nodes[k]
+        return arch.cup_pivot[b] if cup else arch.bone_origin[b]
+
+    names = [n[0] for n in nodes]
+    parents = np.array([n[1] for n in nodes], dtype=np.int64)
+    offsets = np.zeros((len(nodes), 3))
+    for k in range(1, len(nodes)):
+        offsets[k] = S @ (rest_point(k) - rest_point(int(parents[k])))
     has_child = set(int(p) for p in parents if p >= 0)
     ends = {}
-    for b in range(len(names)):
-        if b in has_child:
+    for k, (name, _, b, _) in enumerate(nodes):
+        if k in has_child:
             continue
-        tip = names[b].split("_")[0] + "_tip"
-        ends[b] = (tip, S @ (arch.joint_rest[JOINT_INDEX[tip]] - arch.bone_origin[b]))
+        tip = name.split("_")[0] + "_tip"
+        ends[k] = (tip, S @ (arch.joint_rest[JOINT_INDEX[tip]] - arch.bone_origin[b]))
     return names, parents, offsets, ends
 
 
 def pose_to_channels(model, params) -> np.ndarray:
-    """The BVH channel values of one pose, shape (3 + 3 B,).
+    """The BVH channel values of one pose, shape (3 + 3 N,).
 
-    Root position (mm), then each bone's ``Z X Y`` rotation (degrees) relative
-    to its parent, in bone order.
+    Root position (mm), then each joint's ``Z X Y`` rotation (degrees) relative
+    to its parent, in :func:`bvh_skeleton`'s order.
     """
     from scipy.spatial.transform import Rotation
 
     arch = model.arch
     st = model.pose(params)
     S = np.diag([1.0, 1.0, -1.0]) if arch.mirror else np.eye(3)
-    Q = st.Rb @ S                      # proper rotations
+    nodes = _nodes(model)
+    Q = np.empty((len(nodes), 3, 3))           # proper rotations
+    for k, (_, parent, b, cup) in enumerate(nodes):
+        if cup:  # the parent bone's frame turned by the coupled angle
+            turn = Rotation.from_rotvec(arch.cup_axis[b] * arch.cup_gain[b]
+                                        * st.params[arch.bone_cup[b]]).as_matrix()
+            Q[k] = st.Rb[nodes[parent][2]] @ turn @ S
+        else:
+            Q[k] = st.Rb[b] @ S
     local = Q.copy()
-    for b in range(1, len(Q)):
-        local[b] = Q[arch.bone_parent[b]].T @ Q[b]
+    for k in range(1, len(nodes)):
+        local[k] = Q[nodes[k][1]].T @ Q[k]
     import warnings
 
     with warnings.catch_warnings():

@@ -56,7 +56,8 @@ from handtrack.synth.scene import (
     bone_transforms,
 )
 
-__all__ = ["FAMILIES", "PronatedHand", "PronatedScene", "PronatedShape", "family_kinematics",
+__all__ = ["FAMILIES", "PronatedHand", "PronatedScene", "PronatedShape", "family_hand",
+           "family_kinematics",
            "family_scene", "family_shape", "flat_thumb_model", "THUMB_PRONATION_DEG"]
 
 #: The synthetic hand families: ``capsule`` (the model's kinematics, the
@@ -413,6 +414,23 @@ def flat_thumb_model(hand: HandMeasurements):
     for n, (a, b) in FLAT_THUMB_LIMITS_DEG.items():
         lo[PARAM_INDEX[n]], hi[PARAM_INDEX[n]] = np.radians([a, b])
     return HandModel(build_full_model(h, limits=(lo, hi)), h)
+
+
+def family_hand(family: str, hand: HandMeasurements) -> HandMeasurements:
+    """The hand file that describes a family's hand to the tracker (its ``hand.yaml``).
+
+    ``pronated``: ``hand`` with the palm's cupping of the family in the model's
+    terms, ``palm_cup_ring`` and ``palm_cup_little`` (:data:`CUP_COUPLING`'s
+    MCP part: the model couples the metacarpals to their MCP only, about
+    their flexion axis; the family's oblique axes and its coupling to the
+    thumb it cannot follow). Other families: ``hand`` itself.
+    """
+    if family != "pronated":
+        return hand
+    extra = {**(hand.extra or {}),
+             **{f"palm_cup_{f}": float(CUP_COUPLING[f][0]) for f in ("ring", "little")}}
+    return HandMeasurements(hand.rest_joints, hand.segment_radius, hand.palm_thickness,
+                            hand.side, extra=extra)
 
 
 def family_kinematics(family: str, hand: HandMeasurements):

@@ -23,7 +23,13 @@ import cv2
 import numpy as np
 
 from handtrack.errors import InputError
-from handtrack.synth.family import FAMILIES, family_kinematics, family_scene, family_shape
+from handtrack.synth.family import (
+    FAMILIES,
+    family_hand,
+    family_kinematics,
+    family_scene,
+    family_shape,
+)
 from handtrack.synth.motion import MOTIONS, make_motion
 from handtrack.synth.scene import Scene, Wall
 from handtrack.synth.views import CameraView, DepthSensor, make_rig
@@ -258,7 +264,8 @@ def synthesize(out, motion: str = "open_close", frames: int = 30, seed: int = 0,
         from handtrack.io.depth_images import cloud_to_depth, write_depth_frame
 
         depth_cam = sensor_depth_camera(synth.sensor, depth_scale_mm)
-    write_hand(synth.hand, out / "hand.yaml")
+    # the hand as the tracker's model describes it (the pronated family's cupping)
+    write_hand(family_hand(family, synth.hand), out / "hand.yaml")
     bayer = {c.name: c.bayer for c in synth.cameras}
 
     truth = np.empty((synth.frames, 21, 3))
