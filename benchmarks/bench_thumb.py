@@ -55,11 +55,15 @@ def reach_table(frames_scale: float = 1.0) -> None:
     from handtrack.model.hand import JOINT_INDEX
     from handtrack.model.hand_model import HandModel
     from handtrack.model.ik import fit_joints, perturbed_starts
-    from handtrack.synth.family import family_kinematics
+    from handtrack.synth.family import family_hand, family_kinematics
     from handtrack.synth.motion import make_motion
 
     hand = default_hand()
-    models = {"pronated thumb": HandModel.full(hand), "flat thumb": _flat_thumb_model(hand)}
+    # the model as the family's hand.yaml builds it (its palm cups), the same with a rigid
+    # palm, and the report's finger-like thumb (rigid palm)
+    models = {"pronated thumb, cupping palm": HandModel.full(family_hand("pronated", hand)),
+              "pronated thumb, rigid palm": HandModel.full(hand),
+              "flat thumb": _flat_thumb_model(hand)}
     cols = [JOINT_INDEX[j] for j in THUMB]
     print("\n## Reach: model joints fitted to the true joints (mm, mean / max over frames)\n")
     print("| family | motion | model | thumb tip | thumb IP | thumb MCP | all joints "

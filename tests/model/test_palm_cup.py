@@ -68,3 +68,26 @@ def test_hand_file_fields_set_the_cupping_and_bad_values_are_refused():
     for bad in ("x", 0.9, -0.1):
         with pytest.raises(ValueError, match="palm_cup_little"):
             HandModel.full(_hand(extra={"palm_cup_little": bad}))
+
+
+def test_the_pronated_hands_cupped_little_finger_is_reached_with_its_hand_file():
+    """IK on the pronated family's thumb holding the little finger down (a hand the
+    model did not generate): its little MCP, turned by the family's own cupping, is
+    reached by the model its hand.yaml builds, not by the rigid palm."""
+    from handtrack.model.ik import fit_joints, perturbed_starts
+    from handtrack.synth.family import PronatedHand, family_hand
+    from handtrack.synth.motion import make_motion
+
+    kin = PronatedHand(default_hand())
+    a = make_motion("count_thumb", 110, seed=0, model=kin)[85]
+    T = kin.joints(a)
+    errs = {}
+    for name, hand in (("cup", family_hand("pronated", default_hand())),
+                       ("rigid", default_hand())):
+        model = HandModel.full(hand)
+        errs[name] = fit_joints(model, T, perturbed_starts(model, a, 3, seed=1)).errors
+    little = [JOINT_INDEX[f"little_{j}"] for j in ("mcp", "pip", "dip", "tip")]
+    # measured: little MCP 2.8 mm with the cupping palm, 8.1 rigid; the little finger's
+    # worst joint 3.9 / 8.3
+    assert errs["cup"][JOINT_INDEX["little_mcp"]] < 0.5 * errs["rigid"][JOINT_INDEX["little_mcp"]]
+    assert errs["cup"][little].max() < 5.0 and errs["rigid"][little].max() > 7.0
