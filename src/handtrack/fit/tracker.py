@@ -38,6 +38,7 @@ import numpy as np
 
 from handtrack.cloud.nearest import NearestGrid
 from handtrack.cloud.subsample import spatial_subset
+from handtrack.fit.coupling import DipPipCoupling
 from handtrack.fit.crossing import FingerCrossing
 from handtrack.fit.energy import visible_samples
 from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
@@ -174,6 +175,15 @@ class TrackerSettings:
         Not in the frame's own fit: there it kept a little finger from
         passing through a crossed pose on its way from folded to extended,
         and the fit curled it instead (stereo, bench_posture seed 81).
+    dip_coupling : float
+        Weight of the soft DIP-PIP coupling in every fit of the full model
+        (:mod:`handtrack.fit.coupling`: a DIP more than 25 degrees from 2/3
+        of its PIP costs; 0: off). A fingertip hidden in a fist gave the fit
+        nothing to hold its DIP by. Measured (bench_thumb.py, count_thumb,
+        every joint within 20 mm / mean): pronated hand from stereo 78 % /
+        6.2 mm without, 97 % / 4.9 with 0.3 (80 % / 5.8 with 1.0, 87 % / 5.8
+        with 0.1); the capsule hand from stereo 87 % / 4.5 -> 100 % / 3.2; the
+        8-sequence stereo harness 3.56 -> 3.34 mm.
     distance : {'sampson', 'radial', 'd3'}
         The ellipsoid distance the models blend
         (:mod:`handtrack.model.ellipsoid`): ``sampson`` (the default: smooth
@@ -213,6 +223,7 @@ class TrackerSettings:
     calibrate_fingers: bool = False
     recovery_frames: int | None = 4
     crossing_weight: float = 1.0
+    dip_coupling: float = 0.3
     distance: str = "sampson"
     seed: int = 0
 
@@ -474,8 +485,11 @@ class Tracker:
         fs = self.fit_settings if max_iter is None else replace(self.fit_settings,
                                                                 max_iter=max_iter)
         w = self.settings.crossing_weight
-        if crossing and w > 0 and tuple(variant.model.param_names) == PARAM_NAMES:
+        full = tuple(variant.model.param_names) == PARAM_NAMES
+        if crossing and w > 0 and full:
             extra_terms = (*extra_terms, (FingerCrossing(), w))
+        if self.settings.dip_coupling > 0 and full:
+            extra_terms = (*extra_terms, (DipPipCoupling(), self.settings.dip_coupling))
         return fit_frame(variant, points, start, fs, model_samples=samples,
                          viewpoint=self.views, extra_terms=extra_terms,
                          frustum=self.frustum)
