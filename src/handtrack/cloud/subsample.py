@@ -204,18 +204,37 @@ def spatial_keys(points, seed: int = 0) -> np.ndarray:
     with ``seed`` (splitmix64's finaliser: every input bit reaches every output
     bit), so equal points get equal keys in any cloud and in any order.
     """
-    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    q = np.floor(P * (1.0 / SUBSET_QUANTUM_MM)).astype(np.int64).view(np.uint64)
-    with np.errstate(over="ignore"):
-        h = (q[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (q[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F))
-        h ^= q[:, 2] * np.uint64(0x165667B19E3779F9)
-        h ^= np.uint64((0x94D049BB133111EB * (int(seed) + 1)) & 0xFFFFFFFFFFFFFFFF)
-        h ^= h >> np.uint64(30)
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= h >> np.uint64(27)
-        h *= np.uint64(0x94D049BB133111EB)
-        h ^= h >> np.uint64(31)
-    return h
+    P = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    salt = np.uint64((0x94D049BB133111EB * (int(seed) + 1)) & 0xFFFFFFFFFFFFFFFF)
+    return _spatial_keys(P, 1.0 / SUBSET_QUANTUM_MM, salt)
+
+
+@njit(cache=True, nogil=True)
+def _spatial_keys(P, inv_q, salt):
+    """:func:`spatial_keys`' hash in one pass (NumPy's twelve passes over the points
+    took 1.1 ms a frame for 20,000; the same 64-bit arithmetic, wrapping)."""
+    n = P.shape[0]
+    out = np.empty(n, np.uint64)
+    m0 = np.uint64(0x9E3779B97F4A7C15)
+    m1 = np.uint64(0xC2B2AE3D27D4EB4F)
+    m2 = np.uint64(0x165667B19E3779F9)
+    f1 = np.uint64(0xBF58476D1CE4E5B9)
+    f2 = np.uint64(0x94D049BB133111EB)
+    s30, s27, s31 = np.uint64(30), np.uint64(27), np.uint64(31)
+    for i in range(n):
+        qx = np.uint64(np.int64(np.floor(P[i, 0] * inv_q)))
+        qy = np.uint64(np.int64(np.floor(P[i, 1] * inv_q)))
+        qz = np.uint64(np.int64(np.floor(P[i, 2] * inv_q)))
+        h = (qx * m0) ^ (qy * m1)
+        h ^= qz * m2
+        h ^= salt
+        h ^= h >> s30
+        h *= f1
+        h ^= h >> s27
+        h *= f2
+        h ^= h >> s31
+        out[i] = h
+    return out
 
 
 def spatial_subset(points, k: int, seed: int = 0, ordered: bool = False) -> np.ndarray:
