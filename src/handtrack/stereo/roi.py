@@ -32,10 +32,11 @@ margin); :func:`pair_window` turns it into one stereo pair's
 Two savings on top (:attr:`PairWindow.row_step`, :attr:`PairWindow.min_disp_kept`):
 only every second rectified row of the window is resampled, matched and
 triangulated (every third for a rig of several pairs:
-:func:`handtrack.stereo.sequence.region_row_step_for`; the tracker fits at most
-10,000 points, and a hand at 450 mm gives a window 3-4 times that many; skipping rows keeps the disparity's
-resolution, skipping columns would not: half-resolution matching fused the
-fingers, 40 mm of error), and the matches behind the region's farthest depth
+:func:`handtrack.stereo.sequence.region_row_step_for`; the tracker fits at
+most 10,000 points, and a hand at 450 mm gives a window 3-4 times that many;
+skipping rows keeps the disparity's resolution, skipping columns would not:
+half-resolution matching fused the fingers, 40 mm of error), and the matches
+behind the region's farthest depth
 (the background behind the hand, most of a window's points) are matched but
 not kept. SGBM's paths need a run-up before the region (:data:`SGBM_RUNUP`).
 
