@@ -35,6 +35,7 @@ from handtrack.fit.tracker import TrackerSettings
 from handtrack.io.hand_file import default_hand, read_hand, write_hand
 from handtrack.model.hand import JOINT_INDEX, SEGMENT_CHILD, SEGMENT_NAMES
 from handtrack.pipeline import track_sequence
+from handtrack.synth.family import family_hand
 from handtrack.synth.synthesize import synthesize
 
 
@@ -103,10 +104,12 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for hi, (name, hand) in enumerate(hands.items()):
-            truth = tmp / f"hand{hi}.yaml"
-            write_hand(hand, truth)
-            true_bones = bone_lengths(read_hand(truth))
+            true_bones = bone_lengths(hand)
             for family, motion in [(f, m) for f in families for m in motions]:
+                # the true hand as the family's own hand.yaml describes it (the pronated
+                # hand's cupping palm)
+                truth = tmp / f"hand{hi}_{family}.yaml"
+                write_hand(family_hand(family, hand), truth)
                 seq = tmp / f"seq{hi}_{family}_{motion}"
                 synthesize(seq, motion, args.frames, seed=hi, images="stereo" in sources,
                            clouds=True, hand=truth, progress=False, family=family)
