@@ -9,7 +9,7 @@ from tracking_clouds import SkinnedSurface, facing_pose
 from handtrack.fit.coupling import COUPLING_SIGMA_DEG, COUPLING_SLACK_DEG, DipPipCoupling
 from handtrack.fit.frame import FitSettings, fit_frame
 from handtrack.io.hand_file import default_hand
-from handtrack.model.hand import JOINT_INDEX
+from handtrack.model.hand import FINGERS, JOINT_INDEX
 from handtrack.model.hand_model import HandModel
 from handtrack.model.names import PARAM_INDEX
 from handtrack.model.variants import make_variant
@@ -22,7 +22,8 @@ def _set(a, finger, pip, dip):
 
 def test_the_coupling_is_free_near_two_thirds_and_grows_beyond_the_slack():
     model = HandModel.full(default_hand())
-    term = DipPipCoupling()
+    assert len(DipPipCoupling()) == 4                     # every finger by default
+    term = DipPipCoupling(fingers=FINGERS)
     a = model.zero_pose()
     _set(a, "index", 90.0, 60.0)                                  # coupled exactly
     _set(a, "middle", 90.0, 60.0 + COUPLING_SLACK_DEG - 0.5)      # within the slack

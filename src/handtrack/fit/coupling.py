@@ -8,7 +8,7 @@ the palm) gives E1 no point and E2 no visible model point, so nothing holds
 its DIP and it stays straight: the pronated hand's middle fingertip 27-30 mm
 off through a fist from stereo (benchmarks/bench_thumb.py, count_thumb).
 
-The term is one residual per finger (index, middle, ring, little)::
+The term is one residual per coupled finger (:data:`COUPLED_FINGERS`)::
 
     r = max(0, |DIP - ratio PIP| - slack) / sigma
 
@@ -27,12 +27,23 @@ from handtrack.model.names import PARAM_INDEX
 
 #: The coupled DIP flexion per unit of PIP flexion (the report's 21-DOF constraint).
 DIP_PIP_RATIO = 2.0 / 3.0
+#: The fingers coupled: all four. Measured against index and middle alone
+#: (bench_thumb.py, frames with every joint within 20 mm / mean mm): with the
+#: pronated hand's hand.yaml (its cupping palm) all four meet every bar (fist_wrap
+#: stereo 100 % against 82, count_thumb depth 94 against 89); on that hand tracked
+#: with a rigid palm (a hand.yaml without its ``palm_cup_*``) the ring and little
+#: bases sit 5-17 mm off in a fist and a free DIP hides part of it: fist_wrap and
+#: count_thumb from depth 70 and 34 % of frames within 20 mm with all four coupled,
+#: 95 and 80 with index and middle, 98 and 70 with none, though the mean errors
+#: differ less (4.4 / 3.9 / 4.2 and 6.1 / 5.7 / 6.0 mm).
+COUPLED_FINGERS = FINGERS
 #: Departure from the coupled value that costs nothing (degrees).
 COUPLING_SLACK_DEG = 25.0
 #: Departure beyond the slack per unit of residual (degrees).
 COUPLING_SIGMA_DEG = 10.0
 
-__all__ = ["DIP_PIP_RATIO", "COUPLING_SLACK_DEG", "COUPLING_SIGMA_DEG", "DipPipCoupling"]
+__all__ = ["DIP_PIP_RATIO", "COUPLED_FINGERS", "COUPLING_SLACK_DEG", "COUPLING_SIGMA_DEG",
+           "DipPipCoupling"]
 
 
 class DipPipCoupling:
@@ -43,13 +54,15 @@ class DipPipCoupling:
     ratio : float
     slack_deg, sigma_deg : float
         Free departure, and the departure beyond it per unit of residual (degrees).
-    fingers : sequence of str
+    fingers : sequence of str, optional
+        Default :data:`COUPLED_FINGERS`.
     """
 
     name = "dip_pip"
 
     def __init__(self, ratio: float = DIP_PIP_RATIO, slack_deg: float = COUPLING_SLACK_DEG,
-                 sigma_deg: float = COUPLING_SIGMA_DEG, fingers=FINGERS):
+                 sigma_deg: float = COUPLING_SIGMA_DEG, fingers=None):
+        fingers = COUPLED_FINGERS if fingers is None else fingers
         if sigma_deg <= 0:
             raise ValueError("sigma_deg must be positive")
         self.ratio = float(ratio)
