@@ -5,8 +5,9 @@ PIP's (the report's 21-DOF model makes it ``DIP = 2/3 PIP``, a hard
 constraint). The tracker's 26-DOF fit leaves it free, which is right while
 the fingertip is seen; a fingertip hidden in a fist (under the thumb, against
 the palm) gives E1 no point and E2 no visible model point, so nothing holds
-its DIP and it stays straight: the pronated hand's middle fingertip 27-30 mm
-off through a fist from stereo (benchmarks/bench_thumb.py, count_thumb).
+its DIP, which stays straight or goes to its limit: the pronated hand's middle
+fingertip 27-30 mm off through a fist from stereo (benchmarks/bench_thumb.py,
+count_thumb).
 
 The term is one residual per coupled finger (:data:`COUPLED_FINGERS`)::
 
