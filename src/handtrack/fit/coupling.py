@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handtrack.fit.hinge import hinge_rows
 from handtrack.model.hand import FINGERS
 from handtrack.model.names import PARAM_INDEX
 
@@ -83,15 +84,5 @@ class DipPipCoupling:
     def residuals(self, model, state, jacobian: bool = True):
         """Residuals (fingers,) and their Jacobian (fingers, P) wrt the full parameters."""
         a = model.pose(state).params
-        dep = self.departure(a)
-        over = np.maximum(np.abs(dep) - self.slack, 0.0)
-        r = over / self.sigma
-        if not jacobian:
-            return r, None
-        J = np.zeros((len(r), len(a)))
-        act = over > 0
-        rows = np.arange(len(r))[act]
-        sgn = np.sign(dep[act]) / self.sigma
-        J[rows, self._dip[act]] = sgn
-        J[rows, self._pip[act]] = -self.ratio * sgn
-        return r, J
+        return hinge_rows(a, self._dip, self._pip, self.ratio, self.slack, self.sigma,
+                          two_sided=True, jacobian=jacobian)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handtrack.fit.hinge import hinge_rows
 from handtrack.model.names import PARAM_INDEX
 
 #: Crossing allowed before the term acts (degrees): fingers flexed side by side
@@ -72,16 +73,7 @@ class FingerCrossing:
     def residuals(self, model, state, jacobian: bool = True):
         """Residuals (pairs,) and their Jacobian (pairs, P) wrt the full parameters."""
         a = model.pose(state).params
-        over = self.crossing(a)
-        r = over / self.sigma
-        if not jacobian:
-            return r, None
-        J = np.zeros((len(r), len(a)))
-        act = over > 0
-        rows = np.arange(len(r))[act]
-        J[rows, self._ulnar[act]] = 1.0 / self.sigma
-        J[rows, self._radial[act]] = -1.0 / self.sigma
-        return r, J
-
+        return hinge_rows(a, self._ulnar, self._radial, 1.0, self.slack, self.sigma,
+                          two_sided=False, jacobian=jacobian)
 
 __all__ = ["CROSSING_PAIRS", "CROSSING_SIGMA_DEG", "CROSSING_SLACK_DEG", "FingerCrossing"]
