@@ -92,23 +92,30 @@ THUMB_PRONATION_DEG = 60.0
 THUMB_CMC_CONJUNCT_DEG = 15.0
 
 
+def _extra_number(hand, key: str, default: float, lo: float, hi: float, unit: str,
+                  what: str) -> float:
+    """The optional hand.yaml field ``key`` of ``hand`` (else ``default``), checked
+    to be a number in ``lo .. hi``; ``what`` names the number in the error."""
+    extra = getattr(hand, "extra", None) or {}
+    v = extra.get(key, default)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{key} must be {what}, got {v!r}") from None
+    if not lo <= v <= hi:
+        span = f"+-{hi:g}" if lo == -hi else f"{lo:g}..{hi:g}"
+        raise ValueError(f"{key} must be within {span} {unit}, got {v:g}")
+    return v
+
+
 def thumb_angles(hand) -> tuple[float, float]:
     """The thumb's pronation and CMC obliquity (degrees) for ``hand``: its
     optional ``hand.yaml`` fields ``thumb_pronation_deg`` and
     ``thumb_cmc_conjunct_deg``, else the defaults."""
-    extra = getattr(hand, "extra", None) or {}
-    out = []
-    for key, default, lim in (("thumb_pronation_deg", THUMB_PRONATION_DEG, 120.0),
-                              ("thumb_cmc_conjunct_deg", THUMB_CMC_CONJUNCT_DEG, 60.0)):
-        v = extra.get(key, default)
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{key} must be a number of degrees, got {v!r}") from None
-        if not -lim <= v <= lim:
-            raise ValueError(f"{key} must be within +-{lim:g} degrees, got {v:g}")
-        out.append(v)
-    return out[0], out[1]
+    return tuple(_extra_number(hand, key, default, -lim, lim, "degrees", "a number of degrees")
+                 for key, default, lim in (("thumb_pronation_deg", THUMB_PRONATION_DEG, 120.0),
+                                           ("thumb_cmc_conjunct_deg", THUMB_CMC_CONJUNCT_DEG,
+                                            60.0)))
 
 
 #: The palm's cupping: degrees of flexion of the ring and little metacarpals at
@@ -126,19 +133,9 @@ def palm_cup(hand) -> dict:
     """The ring and little metacarpals' flexion per degree of MCP flexion for
     ``hand``: its optional ``hand.yaml`` fields ``palm_cup_ring`` and
     ``palm_cup_little`` (0 to 0.5), else :data:`PALM_CUP`."""
-    extra = getattr(hand, "extra", None) or {}
-    out = {}
-    for f, default in PALM_CUP.items():
-        key = f"palm_cup_{f}"
-        v = extra.get(key, default)
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{key} must be a number (degrees per degree), got {v!r}") from None
-        if not 0.0 <= v <= 0.5:
-            raise ValueError(f"{key} must be within 0..0.5 degrees per degree, got {v:g}")
-        out[f] = v
-    return out
+    return {f: _extra_number(hand, f"palm_cup_{f}", default, 0.0, 0.5, "degrees per degree",
+                             "a number (degrees per degree)")
+            for f, default in PALM_CUP.items()}
 
 
 def _pronated(frame, degrees: float):

@@ -44,24 +44,24 @@ STAGES = ("read", "colour", "rectify", "disparity", "cloud")
 #: frame in the region).
 RIG_SGBM_MODE = "3way"
 
-#: The region's row step by the rig's number of pairs (more pairs: 3), when
+#: The region's row step of a rig of one pair, and of more pairs, when
 #: :class:`SequenceReconstructor` is given ``region_row_step=None``. The tracker fits
 #: at most 10,000 points: one pair's window at 1 row in 2 gives it 12,000-19,000
 #: (1 in 3 cost 0.5 mm on the 2-camera harness), the 3-camera rig's two windows at 1
 #: in 2 24,000-39,000, of which it dropped 60 %. At 1 in 3 (in-process A/B on the
 #: 4 benchmark sequences of 60 frames, 3 cameras, bench_pipeline's code): 102 -> 80
 #: ms of CPU a frame, 17.2 -> 21.9 frames/s, mean error 3.42 -> 3.47 mm.
-REGION_ROW_STEPS = {1: 2}
+ONE_PAIR_ROW_STEP = 2
 MANY_PAIRS_ROW_STEP = 3
 
 __all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE",
-           "REGION_ROW_STEPS", "region_row_step_for"]
+           "ONE_PAIR_ROW_STEP", "MANY_PAIRS_ROW_STEP", "region_row_step_for"]
 
 
 def region_row_step_for(n_pairs: int) -> int:
     """The default region row step of a rig of ``n_pairs`` stereo pairs
-    (:data:`REGION_ROW_STEPS`)."""
-    return REGION_ROW_STEPS.get(int(n_pairs), MANY_PAIRS_ROW_STEP)
+    (:data:`ONE_PAIR_ROW_STEP`, :data:`MANY_PAIRS_ROW_STEP`)."""
+    return ONE_PAIR_ROW_STEP if int(n_pairs) == 1 else MANY_PAIRS_ROW_STEP
 
 
 def read_image(path, bayer: str | None) -> np.ndarray | None:
