@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 from handtrack.model.hand import FINGERS, HandMeasurements
@@ -53,6 +54,75 @@ class Segmentation:
     info: dict = field(default_factory=dict)
 
 
+@njit(cache=True, nogil=True)
+def _in_range(points, viewpoint, max_range):
+    """Rows with finite coordinates within ``max_range`` of ``viewpoint`` (one pass)."""
+    n = points.shape[0]
+    out = np.zeros(n, np.bool_)
+    r2 = max_range * max_range
+    for i in range(n):
+        d2 = 0.0
+        for k in range(3):
+            d = points[i, k] - viewpoint[k]
+            d2 += d * d
+        # a NaN or an infinite coordinate makes d2 NaN or inf: never below r2
+        out[i] = d2 < r2
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _bounds(points):
+    """Per-axis minimum and maximum of an (N, 3) array, N >= 1 (one pass)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for i in range(1, points.shape[0]):
+        for k in range(3):
+            v = points[i, k]
+            if v < lo[k]:
+                lo[k] = v
+            elif v > hi[k]:
+                hi[k] = v
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _voxels(points, lo, voxel):
+    """Integer voxel indices ``floor((p - lo) / voxel)``, shape (N, 3)."""
+    n = points.shape[0]
+    ijk = np.empty((n, 3), np.int64)
+    for i in range(n):
+        for k in range(3):
+            ijk[i, k] = np.int64(np.floor((points[i, k] - lo[k]) / voxel))
+    return ijk
+
+
+@njit(cache=True, nogil=True)
+def _moments(points):
+    """Mean (3,) and covariance (3, 3; ``n - 1`` normalised) in two passes."""
+    n = points.shape[0]
+    c = np.zeros(3)
+    for i in range(n):
+        for k in range(3):
+            c[k] += points[i, k]
+    c /= max(n, 1)
+    cov = np.zeros((3, 3))
+    for i in range(n):
+        d0 = points[i, 0] - c[0]
+        d1 = points[i, 1] - c[1]
+        d2 = points[i, 2] - c[2]
+        cov[0, 0] += d0 * d0
+        cov[0, 1] += d0 * d1
+        cov[0, 2] += d0 * d2
+        cov[1, 1] += d1 * d1
+        cov[1, 2] += d1 * d2
+        cov[2, 2] += d2 * d2
+    cov[1, 0] = cov[0, 1]
+    cov[2, 0] = cov[0, 2]
+    cov[2, 1] = cov[1, 2]
+    cov /= max(n - 1, 1)
+    return c, cov
+
+
 def _components(points, voxel_mm, max_cells: float = 40e6):
     """Label 26-connected voxel clusters; returns a label per point (0-based).
 
@@ -60,15 +130,16 @@ def _components(points, voxel_mm, max_cells: float = 40e6):
     ``max_cells``) gets voxels doubled until it fits (cells counted in floats:
     the product of the sides overflows no integer).
     """
-    lo = points.min(axis=0)
-    span = points.max(axis=0) - lo
+    points = np.ascontiguousarray(points, dtype=float)
+    lo, hi = _bounds(points)
+    span = hi - lo
 
     def cells(v):
         return float(np.prod(np.floor(span / v) + 1.0))
 
     while cells(voxel_mm) > max_cells:
         voxel_mm *= 2.0
-    ijk = np.floor((points - lo) / voxel_mm).astype(np.int64)
+    ijk = _voxels(points, lo, float(voxel_mm))
     shape = ijk.max(axis=0) + 1
     occ = np.zeros(shape, dtype=bool)
     occ[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
@@ -77,10 +148,15 @@ def _components(points, voxel_mm, max_cells: float = 40e6):
 
 
 def _principal_axes(points):
-    """Centroid (3,), axes (3, 3) as columns by decreasing spread, std (3,)."""
-    c = points.mean(axis=0)
-    u, s, vt = np.linalg.svd(points - c, full_matrices=False)
-    return c, vt.T, s / np.sqrt(max(len(points) - 1, 1))
+    """Centroid (3,), axes (3, 3) as columns by decreasing spread, std (3,).
+
+    From the eigenvectors of the covariance (a 3 x 3 problem, not an SVD of
+    the N x 3 points: the same axes up to their signs, which no caller uses).
+    """
+    c, cov = _moments(np.ascontiguousarray(points, dtype=float))
+    w, v = np.linalg.eigh(cov)
+    order = np.argsort(w)[::-1]
+    return c, v[:, order], np.sqrt(np.maximum(w[order], 0.0))
 
 
 def segment_hand(points, colors=None, viewpoint=(0.0, 0.0, 0.0), skin=None,
@@ -115,10 +191,10 @@ def segment_hand(points, colors=None, viewpoint=(0.0, 0.0, 0.0), skin=None,
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     n = len(points)
-    keep = np.isfinite(points).all(axis=1)  # a NaN or inf point is never the hand
-    vp = np.asarray(viewpoint, dtype=float)
-    with np.errstate(over="ignore", invalid="ignore"):
-        keep &= np.linalg.norm(np.where(keep[:, None], points - vp, 0.0), axis=1) < max_range_mm
+    vp = np.asarray(viewpoint, dtype=float).reshape(3)
+    # a NaN or inf point is never the hand
+    points = np.ascontiguousarray(points)
+    keep = _in_range(points, vp, float(max_range_mm))
     used_colour = False
     if colors is not None and n:
         mask = _skin_mask(colors, skin)
