@@ -245,3 +245,27 @@ def test_a_prediction_that_overshoots_is_checked_against_the_previous_pose(hand,
         assert err > 10.0
     else:
         assert err < 1.5
+
+
+def test_surfaces_of_the_same_angles_are_made_once_and_lie_on_the_moved_model(hand, model):
+    from scipy.spatial.transform import Rotation
+
+    tracker = Tracker(hand, TrackerSettings())
+    m = tracker.variant.model
+    a = facing_pose(model)
+    a[PARAM_INDEX["index_mcp_flex"]] = 0.5
+    b = a.copy()                                   # the same angles, moved and turned
+    b[:3] += [40.0, -25.0, 60.0]
+    b[3:6] = (Rotation.from_euler("z", 50, degrees=True)
+              * Rotation.from_rotvec(a[3:6])).as_rotvec()
+    s_a = tracker._surface(m, a)
+    s_b = tracker._surface(m, b)
+    assert s_b is s_a
+    # the points are fixed to their bones: on the model's surface at the other pose too
+    X = m.attached_points(s_a.local, s_a.bones, b)
+    assert len(X) > 300 and np.max(np.abs(m.distance(X, b))) < 0.05
+    c = a.copy()
+    c[PARAM_INDEX["index_mcp_flex"]] = 0.6             # other angles: another surface
+    assert tracker._surface(m, c) is not s_a
+    tracker._build(hand)                                 # a new hand forgets them
+    assert tracker._surface(tracker.variant.model, a) is not s_a

@@ -290,6 +290,10 @@ class FrameOutput:
 #: (all of them before: 10,000 on a stereo frame, 1.4 ms of the loop thread).
 CONFIDENCE_POINTS = 3000
 
+#: How many surfaces (one per model and joint angles) a tracker keeps
+#: (:meth:`Tracker._surface`).
+SURFACE_MEMO = 8
+
 #: the four fingers' PIP flexion parameters
 _PIPS = np.array([PARAM_NAMES.index(f"{f}_pip_flex") for f in ("index", "middle", "ring",
                                                                "little")])
@@ -386,6 +390,11 @@ class Tracker:
                                     model=self.full_model if self.settings.model in
                                     ("26", "21", "18") else None)
         self.variant.model.distance_name = self.settings.distance
+        # the initialisation's simplified models (6 DOF, then the 9 DOF glove)
+        self._init_stages = [make_variant("6", hand), make_variant("9", hand)]
+        for v in self._init_stages:
+            v.model.distance_name = self.settings.distance
+        self._surface_memo = {}
         rest = hand.rest_joints
         self.hand_length = float(np.linalg.norm(rest[JOINT_INDEX["middle_tip"]]
                                                 - rest[JOINT_INDEX["wrist"]]))
@@ -429,10 +438,26 @@ class Tracker:
         return points[spatial_subset(points, n, self.settings.seed, ordered=True)]
 
     def _surface(self, model, params):
-        """E2's model points: the surface in front of the forearm cut."""
+        """E2's model points: the surface in front of the forearm cut.
+
+        The points are fixed to their bones, so a pose with the same joint
+        angles (``params[6:]``) has the same ones whatever its global pose:
+        those of the last :data:`SURFACE_MEMO` angle vectors asked for are
+        kept. Every initialisation's open-hand candidates start the 6 and 9 DOF
+        stages at the rest angles: their marching cubes run once a hand.
+        """
+        params = np.asarray(params, dtype=float)
+        key = (id(model), params[6:].tobytes())
+        hit = self._surface_memo.get(key)
+        if hit is not None and hit[0] is model:
+            return hit[1]
         samples = model_surface_samples(model, params, self.fit_settings.sample_spacing_mm,
                                         self.fit_settings.n_model_points, seed=self.settings.seed)
-        return samples_in_front(samples, self.settings.wrist_cut_mm)
+        samples = samples_in_front(samples, self.settings.wrist_cut_mm)
+        if len(self._surface_memo) >= SURFACE_MEMO:
+            self._surface_memo.pop(next(iter(self._surface_memo)))
+        self._surface_memo[key] = (model, samples)
+        return samples
 
     def confidence(self, model, params, points, samples) -> float:
         """The fit's confidence in [0, 1] (see the module's notes)."""
@@ -544,9 +569,7 @@ class Tracker:
         Pi = self._subset(P, self.settings.init_points)
         self._init_points = Pi
         it = self.settings.init_iter
-        stages = [make_variant("6", self.hand), make_variant("9", self.hand)]
-        for v in stages:
-            v.model.distance_name = self.settings.distance
+        stages = self._init_stages
         target = self.variant
         best = (None, np.inf, 0, -1.0)
         axis = seg.axis if seg.forearm_cut else None
