@@ -66,3 +66,20 @@ def test_a_frame_that_cannot_be_read_raises_in_the_caller_at_its_turn():
         pre.submit(3, None)
         with pytest.raises(OSError, match="frame 2"):
             pre.result(2)
+
+
+def test_whole_views_are_searched_at_the_search_row_step():
+    from handtrack.stereo.prefetch import reconstruct_in
+
+    class Rec:
+        region_row_step = 2
+
+        def reconstruct(self, raws, region, timings, row_step=None):
+            return row_step, region
+
+    rec = Rec()
+    assert reconstruct_in(rec, [], "R", {}) == (2, "R")
+    assert reconstruct_in(rec, [], None, {}) == (2, None)   # no other step: the region's
+    rec.search_row_step = 4
+    assert reconstruct_in(rec, [], "R", {}) == (2, "R")
+    assert reconstruct_in(rec, [], None, {}) == (4, None)

@@ -76,3 +76,22 @@ def test_image_of_the_wrong_size_names_its_file(bayer_sequence, tmp_path):
     with pytest.raises(InputError) as e:
         SequenceSource(read_sequence(folder)).frame(0)
     assert str(e.value) == f"{bad}: image is 120x90, the camera cam1 is 240x180"
+
+
+def test_one_pair_searches_its_whole_view_at_twice_the_region_row_step(bayer_sequence):
+    from handtrack.stereo.prefetch import reconstruct_in
+    from handtrack.stereo.sequence import ONE_PAIR_ROW_STEP, ONE_PAIR_SEARCH_FACTOR
+
+    seq = read_sequence(bayer_sequence)
+    rec = SequenceReconstructor(seq, method="ncc", depth_range_mm=(300, 900),
+                                region_row_step=None)
+    assert rec.region_row_step == ONE_PAIR_ROW_STEP
+    assert rec.search_row_step == ONE_PAIR_SEARCH_FACTOR * ONE_PAIR_ROW_STEP
+    raws = rec.raws(_images(seq, 0))
+    P, _ = reconstruct_in(rec, raws, None, {})
+    P_region_step, _ = rec.reconstruct(raws, None, {}, rec.region_row_step)
+    P_search_step, _ = rec.reconstruct(raws, None, {}, rec.search_row_step)
+    np.testing.assert_array_equal(P, P_search_step)
+    # half the rows: half the points, of the same wall
+    assert 0.4 < len(P) / len(P_region_step) < 0.6
+    assert np.median(np.abs(P[:, 2] - 520.0)) < 1.5

@@ -18,6 +18,8 @@ def test_the_vertical_pair_adds_points_on_the_hand(tmp_path):
     rec = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300.0, 800.0))
     images = {n: read_image(seq.image_path(c, 0), c.bayer) for n, c in seq.cameras.items()}
     assert [turn for *_, turn in rec.pairs] == [False, True]
+    # several pairs search their whole views at their region's row step
+    assert rec.search_row_step == rec.region_row_step
     _, gt, _ = read_joints(seq_dir / "ground_truth.csv")
     near = []
     for cl, cr, pair, turn in rec.pairs:  # each pair alone

@@ -74,12 +74,14 @@ class FrameJob:
 
 def reconstruct_in(rec, raws, region, timings):
     """``rec.reconstruct(raws, region, timings)`` as the tracking-driven loop asks it:
-    whole views (``region`` None) at the region's row step
-    (``rec.region_row_step``, when it has one), so that the tracker sees clouds
-    of one density."""
+    a region at ``rec.region_row_step``, whole views (``region`` None) at
+    ``rec.search_row_step`` (the region's step when it has no other): clouds of
+    about one density whatever the hand's distance, the whole views' no denser."""
     step = getattr(rec, "region_row_step", None)
     if step is None:
         return rec.reconstruct(raws, region, timings)
+    if region is None:
+        step = getattr(rec, "search_row_step", step)
     return rec.reconstruct(raws, region, timings, step)
 
 

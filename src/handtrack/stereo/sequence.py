@@ -54,8 +54,20 @@ RIG_SGBM_MODE = "3way"
 ONE_PAIR_ROW_STEP = 2
 MANY_PAIRS_ROW_STEP = 3
 
+#: How many times sparser than its region a rig of one pair reconstructs the whole
+#: view that the tracking-driven loop looks for the hand in (the first frame, a lost
+#: hand, a re-initialisation): the initialisation fits 3,000 of its points and the
+#: frame's fit 10,000 of the hand's, so it needs no more; the whole view (SGBM over
+#: the whole image and depth range) was 60-120 ms of the first two frames. In-process
+#: A/B, the 4 benchmark sequences of 60 frames x 2, 2 cameras: 31.4 -> 33.9 frames/s,
+#: 56.7 -> 51.2 ms of CPU a frame; mean error 3.70 -> 3.73 mm there, 3.60 -> 3.57 on
+#: the harness's 2-camera sequences. A rig of several pairs keeps its region's step
+#: (1 in 6 rows cost it 0.1 mm on both sets for 0.7 frames/s).
+ONE_PAIR_SEARCH_FACTOR = 2
+
 __all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE",
-           "ONE_PAIR_ROW_STEP", "MANY_PAIRS_ROW_STEP", "region_row_step_for"]
+           "ONE_PAIR_ROW_STEP", "MANY_PAIRS_ROW_STEP", "ONE_PAIR_SEARCH_FACTOR",
+           "region_row_step_for"]
 
 
 def region_row_step_for(n_pairs: int) -> int:
@@ -114,8 +126,11 @@ class SequenceReconstructor:
         In a region (:meth:`reconstruct` with ``region``), reconstruct every
         ``region_row_step``-th rectified row only
         (:attr:`handtrack.stereo.roi.PairWindow.row_step`); the whole view
-        always uses every row. None: by the rig's pairs
-        (:func:`region_row_step_for`: 2 for one pair, 3 for more).
+        uses every row unless :meth:`reconstruct` is given a ``row_step``. None:
+        by the rig's pairs (:func:`region_row_step_for`: 2 for one pair, 3 for
+        more). The tracking-driven loop searches its whole views at
+        :attr:`search_row_step`: twice that for one pair
+        (:data:`ONE_PAIR_SEARCH_FACTOR`), the same for more.
     keep_behind : bool
         False: in a region, the points behind its farthest depth are not
         kept (:func:`handtrack.stereo.roi.pair_window`).
@@ -168,6 +183,9 @@ class SequenceReconstructor:
             raise InputError("needs at least one stereo pair of cameras", where, "stereo_pairs")
         self.region_row_step = region_row_step_for(len(self.pairs)) \
             if region_row_step is None else int(region_row_step)
+        # the whole views the tracking-driven loop searches (:data:`ONE_PAIR_SEARCH_FACTOR`)
+        self.search_row_step = self.region_row_step * (
+            ONE_PAIR_SEARCH_FACTOR if len(self.pairs) == 1 else 1)
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -261,9 +279,11 @@ class SequenceReconstructor:
         row_step : int, optional
             Points of every ``row_step``-th rectified row only; default
             :attr:`region_row_step` in a region and 1 for the whole view. The
-            tracking-driven loop gives its whole views the region's row step,
-            so that the tracker sees clouds of one density (it takes a cloud
-            with far fewer points than the last for a hand that moved away).
+            tracking-driven loop gives its whole views :attr:`search_row_step`
+            (the region's step, or twice it for one pair), so that the whole
+            views it looks for the hand in are no denser than its regions (a
+            cloud with far fewer points than the last reads as a hand that
+            moved away).
 
         Returns
         -------
