@@ -95,3 +95,29 @@ def test_one_pair_searches_its_whole_view_at_twice_the_region_row_step(bayer_seq
     # half the rows: half the points, of the same wall
     assert 0.4 < len(P) / len(P_region_step) < 0.6
     assert np.median(np.abs(P[:, 2] - 520.0)) < 1.5
+
+
+def test_a_rig_matches_with_sgbm_3way_and_3_pixel_blocks_unless_told(bayer_sequence):
+    from handtrack.stereo.disparity import disparity_sgbm
+    from handtrack.stereo.pipeline import pair_to_cloud
+
+    seq = read_sequence(bayer_sequence)
+    rec = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300, 900))
+    assert rec.disparity_options == {"mode": "3way", "window": 3}
+    mine = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300, 900),
+                                 disparity_options={"window": 7, "mode": "sgbm"})
+    assert mine.disparity_options == {"mode": "sgbm", "window": 7}
+    # the rig's cloud is the pair's own with those options
+    images = _images(seq, 0)
+    P, _ = rec.cloud(images)
+    cl, cr, pair, _ = rec.pairs[0]
+    raw = rec.raws(images)[0]
+    Q, _ = pair_to_cloud(raw[0], raw[1], cl, cr, method="sgbm", depth_range_mm=(300, 900),
+                         pair=pair, disparity_options={"mode": "3way", "window": 3})
+    np.testing.assert_array_equal(P, Q)
+    # the wall at 520 mm (SGBM's 1/16 pixel steps are 3.9 mm there at 240x180, with
+    # 3 pixels as with 5; points more than 10 mm off: 0.5 %, 0.1 % with 5)
+    err = np.abs(P[:, 2] - 520.0)
+    assert len(P) > 30000 and np.median(err) < 4.0 and np.mean(err > 10.0) < 0.01
+    import inspect  # the function's own default (the library call's) stays 5
+    assert inspect.signature(disparity_sgbm).parameters["window"].default == 5

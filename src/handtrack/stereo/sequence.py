@@ -44,6 +44,16 @@ STAGES = ("read", "colour", "rectify", "disparity", "cloud")
 #: frame in the region).
 RIG_SGBM_MODE = "3way"
 
+#: SGBM's block size for a rig's frames (pixels; its smoothness penalties P1, P2
+#: scale with its square). 3 rather than disparity_sgbm's 5: on the tracking
+#: benchmarks (in-process A/B, the 4 sequences of 60 frames and the harness's,
+#: each rig) the mean joint error went 3.73 -> 3.48 mm (2 cameras, 60 frames),
+#: 3.57 -> 3.39 (the harness's 2-camera sequences), 3.32 -> 3.24 and 3.26 -> 3.23
+#: (3 cameras), in 5-10 % less CPU a frame; on the real Middlebury 2003 pairs,
+#: 3-way, 64 disparities, pixels more than 2 off: teddy 6.4 -> 5.5 %, cones 5.1 ->
+#: 4.9 % (1 pixel: no better than 3, 7: worse).
+RIG_SGBM_WINDOW = 3
+
 #: The region's row step of a rig of one pair, and of more pairs, when
 #: :class:`SequenceReconstructor` is given ``region_row_step=None``. The tracker fits
 #: at most 10,000 points: one pair's window at 1 row in 2 gives it 12,000-19,000
@@ -65,7 +75,7 @@ MANY_PAIRS_ROW_STEP = 3
 #: (1 in 6 rows cost it 0.1 mm on both sets for 0.7 frames/s).
 ONE_PAIR_SEARCH_FACTOR = 2
 
-__all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE",
+__all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE", "RIG_SGBM_WINDOW",
            "ONE_PAIR_ROW_STEP", "MANY_PAIRS_ROW_STEP", "ONE_PAIR_SEARCH_FACTOR",
            "region_row_step_for"]
 
@@ -120,8 +130,9 @@ class SequenceReconstructor:
         None: concatenate.
     disparity_options : dict, optional
         Extra keyword arguments of the disparity backend. For SGBM the mode
-        defaults to ``'3way'`` (:data:`RIG_SGBM_MODE`); ``{'mode': 'sgbm'}``
-        gives OpenCV's 5-direction mode.
+        defaults to ``'3way'`` (:data:`RIG_SGBM_MODE`; ``{'mode': 'sgbm'}``
+        gives OpenCV's 5-direction mode) and the block size to 3 pixels
+        (:data:`RIG_SGBM_WINDOW`).
     region_row_step : int or None
         In a region (:meth:`reconstruct` with ``region``), reconstruct every
         ``region_row_step``-th rectified row only
@@ -159,7 +170,8 @@ class SequenceReconstructor:
         self.colour_filter = colour_filter
         self.merge_voxel_mm = merge_voxel_mm
         if method == "sgbm":
-            disparity_options = {"mode": RIG_SGBM_MODE, **(disparity_options or {})}
+            disparity_options = {"mode": RIG_SGBM_MODE, "window": RIG_SGBM_WINDOW,
+                                 **(disparity_options or {})}
         self.disparity_options = disparity_options
         self.keep_behind = bool(keep_behind)
         where = getattr(seq, "yaml_path", None)
