@@ -472,8 +472,9 @@ def track(source, hand=None, settings: TrackerSettings | None = None, **kwargs) 
         The region is matched on those rows only (half the matching for 2);
         the whole views the loop looks for the hand in are matched on the same
         rows, or one in twice as many for a rig of one pair
-        (:data:`handtrack.stereo.sequence.ONE_PAIR_SEARCH_FACTOR`). Measured from the same states on the
-        8-sequence stereo harness (an earlier version, every rig at one step):
+        (:data:`handtrack.stereo.sequence.ONE_PAIR_SEARCH_FACTOR`). Measured
+        from the same states on the 8-sequence stereo harness (an earlier
+        version, every rig at one step):
         1 row in 1 4.60 mm and 201 ms of CPU a frame (stereo and fit), 1 in 2
         4.73 mm and 137 ms, 1 in 3 5.24 mm and 111 ms. The points behind the
         region's farthest depth are not kept either.
