@@ -269,3 +269,25 @@ def test_surfaces_of_the_same_angles_are_made_once_and_lie_on_the_moved_model(ha
     assert tracker._surface(m, c) is not s_a
     tracker._build(hand)                                 # a new hand forgets them
     assert tracker._surface(tracker.variant.model, a) is not s_a
+
+
+def test_the_kept_surfaces_change_no_result(hand, model, surface, monkeypatch):
+    import handtrack.fit.tracker as tracker_mod
+
+    a = facing_pose(model)
+    b = a.copy()
+    b[:3] += [30.0, -20.0, 40.0]
+    b[PARAM_INDEX["middle_pip_flex"]] = 0.5
+    _, _, cloud = _clutter(model, surface, a, np.random.default_rng(3))
+    _, _, cloud2 = _clutter(model, surface, b, np.random.default_rng(4))
+    runs = []
+    for memo in (tracker_mod.SURFACE_MEMO, 0):
+        monkeypatch.setattr(tracker_mod, "SURFACE_MEMO", memo)
+        t = Tracker(hand, TrackerSettings())
+        outs = [t.step(cloud), t.step(cloud)]
+        t._lost = True  # found afresh: the 6 and 9 DOF stages start at the rest angles again
+        outs.append(t.step(cloud2))
+        runs.append((np.array([o.joints for o in outs]), len(t._surface_memo)))
+    assert runs[0][1] > 0 and runs[1][1] == 0
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    assert joint_error(model, outs[2], b) < 4.0

@@ -46,9 +46,10 @@ _VERSION = 2
 CHECKPOINT_EVERY_S = 0.5
 #: summary.json's fields that must be the same for a run to be resumed.
 _SAME = ("sequence", "source", "stereo_method", "hand", "unit", "settings")
-#: Tracker attributes not saved: the models (rebuilt from its hand by ``_build``) and
+#: Tracker attributes not saved: the models and the surfaces kept for them (rebuilt
+#: from its hand by ``_build``; a surface does not depend on when it was made) and
 #: the hand the last initialisation found (read only in the frame that set it).
-_REBUILT = ("full_model", "variant", "_init_points")
+_REBUILT = ("full_model", "variant", "_init_stages", "_surface_memo", "_init_points")
 
 
 def _tracker_state(tracker) -> dict:
