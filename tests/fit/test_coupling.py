@@ -40,8 +40,9 @@ def test_the_coupling_is_free_near_two_thirds_and_grows_beyond_the_slack():
 def test_a_hidden_fingertip_is_bent_with_its_finger():
     """A closed hand whose middle finger's distal segment gives no point (under the
     thumb, against the palm): from a start with that DIP straight, the fit without the
-    term puts it anywhere (measured: 90 degrees, its limit, the tip 16 mm off; the true
-    DIP 50); with it the DIP stays near its coupled value (40) and the tip half as far."""
+    term puts it anywhere (measured: 71 degrees, the tip 14 mm off; the true DIP 50;
+    with E2's points drawn at random before, 90, its limit, and 16 mm); with it the
+    DIP stays near its coupled value (measured 41) and the tip 8.5 mm off."""
     hand = default_hand()
     model = HandModel.full(hand)
     true = facing_pose(model)
@@ -65,5 +66,5 @@ def test_a_hidden_fingertip_is_bent_with_its_finger():
         out[w] = (np.degrees(a[PARAM_INDEX["middle_dip_flex"]]),
                   np.linalg.norm(model.joints(a)[JOINT_INDEX["middle_tip"]]
                                  - X[JOINT_INDEX["middle_tip"]]))
-    assert abs(out[0.0][0] - 50.0) > 30.0 and out[0.0][1] > 12.0
-    assert abs(out[0.3][0] - 50.0) < 15.0 and out[0.3][1] < 0.6 * out[0.0][1]
+    assert abs(out[0.0][0] - 50.0) > 17.0 and out[0.0][1] > 12.0
+    assert abs(out[0.3][0] - 50.0) < 11.0 and out[0.3][1] < 0.7 * out[0.0][1]

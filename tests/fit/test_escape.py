@@ -59,10 +59,12 @@ def test_crossing_jacobian_matches_finite_differences():
 
 def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():
     """LSF "I": the little finger alone. From the escape's start with every finger
-    shifted one over (the ring finger gets the little finger's extended angles), the fit
-    without the term turns the ring finger over onto the little finger's points (25
-    degrees crossed, measured); with it the crossing stays near the slack, and the data
-    fit of that wrong pose is worse (the escape then keeps the true one)."""
+    shifted one over (the ring finger gets the little finger's extended angles) and the
+    ring finger turned 25 degrees over the little one, the fit without the term keeps it
+    on the little finger's points (measured 26 degrees crossed); with it the crossing
+    stays near the slack (9), and the data fit of that wrong pose is worse (the escape
+    then keeps the true one). (From the shifted start alone the fit now uncrosses by
+    itself, -12 degrees as in the truth; with E2's points drawn at random it crossed 25.)"""
     hand = default_hand()
     model = HandModel.full(hand)
     true = facing_pose(model)
@@ -73,6 +75,7 @@ def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():
     _abd(true, "little", -12.0)
     cloud = SkinnedSurface(model).cloud(true, n=4000, seed=1)
     start = shifted_fingers(true, +1)
+    start[PARAM_INDEX["ring_mcp_abd"]] = start[PARAM_INDEX["little_mcp_abd"]] - np.radians(25)
     out = {}
     for w in (0.0, 1.0):
         extra = ((FingerCrossing(), w),) if w else ()

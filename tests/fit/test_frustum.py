@@ -84,6 +84,6 @@ def test_fingers_leaving_the_image_are_not_folded(tmp_path):
         source = CloudSource(clouds, viewpoint=cam.center, frustum=fr)
         J = np.array([r.joints for r in track(source, hand=s.read_hand(), online_size=False)])
         err[name] = float(np.linalg.norm(J - gt, axis=2)[:, TIPS].mean())
-    # measured: fingertips 6.0 mm with the image's border, 11.0 without (folded toward
-    # the visible cloud)
-    assert err["frustum"] < 7.5 and err["none"] > 9.0, err
+    # measured: fingertips 2.9 mm with the image's border, 8.7 without (folded toward
+    # the visible cloud; 6.0 and 11.0 with E2's points drawn at random before)
+    assert err["frustum"] < 4.0 and err["none"] > 8.0, err

@@ -62,8 +62,8 @@ def test_live_on_a_depth_folder_gives_the_joints_of_track_on_its_clouds(depth_se
     np.testing.assert_array_equal(fa, fb)
     d = np.linalg.norm(a - b, axis=2)
     # the fit moves by about a millimetre for depths rounded to the millimetre
-    # (measured 0.94 mm mean, 2.05 max; the ground-truth errors 3.23 and 2.98 mm)
-    assert d.mean() < 1.2 and d.max() < 2.5
+    # (measured 0.47 mm mean, 2.81 max; 0.94 and 2.05 with E2's points drawn at random)
+    assert d.mean() < 0.8 and d.max() < 3.2
     err_a = np.linalg.norm(a - truth, axis=2).mean()
     err_b = np.linalg.norm(b - truth, axis=2).mean()
     # (0.25 mm apart with d3 and the flat thumb; 0.62 with the Sampson distance and the

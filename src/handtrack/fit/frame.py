@@ -261,28 +261,69 @@ def strided_subset(n: int, k: int, seed: int = 0) -> np.ndarray:
     return ((np.arange(k) + u) * (n / k)).astype(np.int64)
 
 
+#: The orientation (rotation vector, rad) the hand is given, at the origin, when its
+#: surface points are sampled (:func:`model_surface_samples`): the points are fixed
+#: to their bones, so any global pose gives the same ones, and this one lines no axis
+#: of the hand up with the marching cubes' grid. The first of six orientations drawn
+#: at random for a study (bench_thumb's three pronated stereo sequences, the mean of
+#: their mean joint errors): the voxel-even subset gave 4.41-5.05 mm over the six, a
+#: random subset 4.83-5.38, each even one better or equal; both with the hand
+#: unturned (its palm on a grid plane) 6.88 and 5.19.
+SAMPLING_ROTVEC = (0.0, 0.85, -0.78)
+
+
+def _even_subset(X, faces, n_max: int, seed: int = 0) -> np.ndarray:
+    """Indices of ``n_max`` vertices spread evenly over a mesh (all when fewer).
+
+    One vertex per voxel (its first), on a grid whose side is shrunk from
+    ``sqrt(area / n_max)`` until at least ``n_max`` voxels hold a vertex; of
+    those voxels, in the order of their keys, an evenly strided ``n_max``. The
+    grid's offset follows from ``seed`` (its golden-ratio fraction of a voxel).
+    """
+    if len(X) <= n_max:
+        return np.arange(len(X))
+    a = X[faces[:, 1]] - X[faces[:, 0]]
+    b = X[faces[:, 2]] - X[faces[:, 0]]
+    area = 0.5 * float(np.linalg.norm(np.cross(a, b), axis=1).sum())
+    side = np.sqrt(max(area, 1e-9) / n_max)
+    shift = (seed * 0.6180339887498949) % 1.0
+    for _ in range(30):
+        keys = np.floor(X / side + shift).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)  # in the order of the keys
+        if len(first) >= n_max:
+            break
+        side *= 0.98 * np.sqrt(len(first) / n_max)
+    else:  # (vertices closer than any voxel: every vertex)
+        return np.arange(len(X))[:n_max]
+    return np.sort(first[strided_subset(len(first), n_max, seed)])
+
+
 def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | None = 600,
                           seed: int = 0) -> SurfaceSamples:
     """Points on the model's surface fixed to their bones (the E2 term's model points).
 
     Marching cubes (``skimage.measure.marching_cubes``) of the model's
-    distance on a grid of ``spacing_mm`` around the model at ``params``, a
-    random subset of at most ``n_max`` vertices, moved onto the surface by two
-    Newton steps, each fixed to the bone of its closest ellipsoid
-    (``model.attach``). Build once per sequence and reuse.
+    distance on a grid of ``spacing_mm`` around the model at the joint angles
+    of ``params``, the hand at the origin turned by :data:`SAMPLING_ROTVEC`
+    (the points depend on the angles only), ``n_max`` vertices spread
+    evenly over the surface (one per voxel of a grid sized for them: a random
+    subset leaves holes and clumps, and the fits of closed hands from stereo
+    moved by 1-2 mm with its draw), moved onto the surface by two Newton
+    steps, each fixed to the bone of its closest ellipsoid (``model.attach``).
+    Build once per sequence and reuse.
 
     Parameters
     ----------
     model : HandModel
-    params : array_like, shape (P,)
-        The pose of the model when sampling (any pose works; the points move
-        with their bones).
+    params : array_like, shape (P,), or PoseState
+        The pose of the model when sampling; its first six numbers (the
+        global pose) are not used.
     spacing_mm : float
         Grid spacing (mm).
     n_max : int or None
         Keep at most this many points (all when None).
     seed : int
-        Seed of the subset.
+        Offset of the subset's voxel grid.
 
     Returns
     -------
@@ -291,11 +332,13 @@ def model_surface_samples(model, params, spacing_mm: float = 3.5, n_max: int | N
     """
     from handtrack.model.surface import model_surface
 
-    st = model.pose(params)
-    X, _, _ = model_surface(model, st, spacing=spacing_mm)
+    a = np.array(model.pose(params).params, dtype=float)
+    a[:3] = 0.0
+    a[3:6] = SAMPLING_ROTVEC
+    st = model.pose(a)
+    X, faces, _ = model_surface(model, st, spacing=spacing_mm)
     if n_max is not None and X.shape[0] > n_max:
-        rng = np.random.default_rng(seed)
-        X = X[np.sort(rng.choice(X.shape[0], size=n_max, replace=False))]
+        X = X[_even_subset(X, faces, int(n_max), seed)]
     # marching cubes' linear interpolation leaves vertices ~0.2 mm inside a convex
     # surface: Newton steps along the gradient put them on it
     for _ in range(2):

@@ -440,24 +440,21 @@ class Tracker:
     def _surface(self, model, params):
         """E2's model points: the surface in front of the forearm cut.
 
-        The points are fixed to their bones, so they depend on the joint
-        angles (``params[6:]``) only: they are sampled with the hand at the
-        origin, unturned (the marching cubes' grid then lies the same way
-        whatever the global pose), and those of the last :data:`SURFACE_MEMO`
-        angle vectors asked for are kept. Every initialisation's open-hand
-        candidates start the 6 and 9 DOF stages at the rest angles: their
-        marching cubes ran 4 times an initialisation, now once a hand. The
-        points do not depend on what was asked before (a resumed run, whose
-        tracker starts without them, finds the same).
+        The points depend on the joint angles (``params[6:]``) only
+        (:func:`~handtrack.fit.frame.model_surface_samples` samples them with
+        the hand at one place and orientation): those of the last
+        :data:`SURFACE_MEMO` angle vectors asked for are kept. Every
+        initialisation's open-hand candidates start the 6 and 9 DOF stages at
+        the rest angles: their marching cubes ran 4 times an initialisation,
+        now once a hand. The points do not depend on what was asked before (a
+        resumed run, whose tracker starts without them, finds the same).
         """
         params = np.asarray(params, dtype=float)
         key = (id(model), params[6:].tobytes())
         hit = self._surface_memo.get(key)
         if hit is not None and hit[0] is model:
             return hit[1]
-        at_origin = params.copy()
-        at_origin[:6] = 0.0
-        samples = model_surface_samples(model, at_origin, self.fit_settings.sample_spacing_mm,
+        samples = model_surface_samples(model, params, self.fit_settings.sample_spacing_mm,
                                         self.fit_settings.n_model_points, seed=self.settings.seed)
         samples = samples_in_front(samples, self.settings.wrist_cut_mm)
         if SURFACE_MEMO > 0:
