@@ -149,3 +149,34 @@ def test_strided_subset_is_spread_evenly_and_seeded():
     np.testing.assert_array_equal(strided_subset(10000, 3000, seed=1), idx)
     assert not np.array_equal(strided_subset(10000, 3000, seed=2), idx)
     np.testing.assert_array_equal(strided_subset(50, 80), np.arange(50))
+
+
+def test_surface_samples_spread_evenly_and_do_not_depend_on_the_global_pose():
+    from scipy.spatial import cKDTree
+
+    from handtrack.fit.frame import _even_subset
+    from handtrack.model.hand_model import HandModel
+    from handtrack.model.skeleton import PARAM_INDEX
+
+    model = HandModel.full(default_hand())
+    a = np.zeros(26)
+    a[PARAM_INDEX["index_pip_flex"]] = 0.6
+    b = a.copy()
+    b[:6] = [40.0, -30.0, 500.0, 0.4, -1.1, 0.7]       # moved and turned: the same points
+    s_a, s_b = model_surface_samples(model, a), model_surface_samples(model, b)
+    np.testing.assert_array_equal(s_a.local, s_b.local)
+    np.testing.assert_array_equal(s_a.bones, s_b.bones)
+    assert len(s_a.local) == 600
+    # a flat 30 x 30 mm patch of vertices 1 mm apart: 100 of them spread evenly keep
+    # their neighbours 2-3 mm away; 100 drawn at random clump (some 1 mm apart)
+    g = np.arange(30.0)
+    flat = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    flat = np.c_[flat, np.zeros(len(flat))]
+    tri = np.array([[i, i + 1, i + 30] for i in range(len(flat) - 30) if (i + 1) % 30])
+    idx = _even_subset(flat, tri, 100)
+    assert len(idx) == 100 and len(np.unique(idx)) == 100
+    rnd = np.random.default_rng(0).choice(len(flat), 100, replace=False)
+    nn = {k: cKDTree(flat[i]).query(flat[i], k=2)[0][:, 1] for k, i in
+          (("even", idx), ("random", rnd))}
+    assert nn["even"].min() >= 2.0 and nn["random"].min() <= 1.0
+    assert nn["even"].std() < 0.7 * nn["random"].std()   # measured 0.53 against 0.84

@@ -293,8 +293,8 @@ def _even_subset(X, faces, n_max: int, seed: int = 0) -> np.ndarray:
         if len(first) >= n_max:
             break
         side *= 0.98 * np.sqrt(len(first) / n_max)
-    else:  # (vertices closer than any voxel: every vertex)
-        return np.arange(len(X))[:n_max]
+    else:  # (many vertices in one place: no grid reaches n_max voxels) a strided subset
+        return strided_subset(len(X), n_max, seed)
     return np.sort(first[strided_subset(len(first), n_max, seed)])
 
 
