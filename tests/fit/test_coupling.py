@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-from term_checks import assert_term_jacobian
+from term_checks import assert_term_jacobian, fits_with_and_without
 from tracking_clouds import SkinnedSurface, facing_pose
 
 from handtrack.fit.coupling import COUPLING_SIGMA_DEG, COUPLING_SLACK_DEG, DipPipCoupling
-from handtrack.fit.frame import FitSettings, fit_frame
 from handtrack.io.hand_file import default_hand
 from handtrack.model.hand import FINGERS, JOINT_INDEX
 from handtrack.model.hand_model import HandModel
 from handtrack.model.names import PARAM_INDEX
-from handtrack.model.variants import make_variant
 
 
 def _set(a, finger, pip, dip):
@@ -58,10 +56,7 @@ def test_a_hidden_fingertip_is_bent_with_its_finger():
     start = true.copy()
     start[PARAM_INDEX["middle_dip_flex"]] = 0.0
     out = {}
-    for w in (0.0, 0.3):
-        extra = ((DipPipCoupling(), w),) if w else ()
-        res = fit_frame(make_variant("26", hand), cloud, start, FitSettings(robust=True),
-                        extra_terms=extra)
+    for w, res in fits_with_and_without(DipPipCoupling(), 0.3, hand, cloud, start).items():
         a = res.params_full
         out[w] = (np.degrees(a[PARAM_INDEX["middle_dip_flex"]]),
                   np.linalg.norm(model.joints(a)[JOINT_INDEX["middle_tip"]]

@@ -5,17 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from term_checks import assert_term_jacobian
+from term_checks import assert_term_jacobian, fits_with_and_without
 from tracking_clouds import SkinnedSurface, facing_pose
 
 from handtrack.fit.crossing import CROSSING_SLACK_DEG, FingerCrossing
-from handtrack.fit.frame import FitSettings, fit_frame
 from handtrack.fit.init import shifted_fingers
 from handtrack.fit.tracker import Tracker, TrackerSettings
 from handtrack.io.hand_file import default_hand
 from handtrack.model.hand_model import HandModel
 from handtrack.model.names import JOINT_NAMES, PARAM_INDEX
-from handtrack.model.variants import make_variant
 
 
 def _abd(a, finger, deg):
@@ -77,10 +75,7 @@ def test_the_term_keeps_a_ring_finger_off_the_little_fingers_points():
     start = shifted_fingers(true, +1)
     start[PARAM_INDEX["ring_mcp_abd"]] = start[PARAM_INDEX["little_mcp_abd"]] - np.radians(25)
     out = {}
-    for w in (0.0, 1.0):
-        extra = ((FingerCrossing(), w),) if w else ()
-        res = fit_frame(make_variant("26", hand), cloud, start, FitSettings(robust=True),
-                        extra_terms=extra)
+    for w, res in fits_with_and_without(FingerCrossing(), 1.0, hand, cloud, start).items():
         a = res.params_full
         out[w] = (np.degrees(a[PARAM_INDEX["little_mcp_abd"]] - a[PARAM_INDEX["ring_mcp_abd"]]),
                   res.e1)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handtrack.fit.init import _bounds, _components, _in_range, _principal_axes
+from handtrack.cloud.nearest import point_bounds
+from handtrack.fit.init import _components, _in_range, _principal_axes
 
 
 def test_in_range_is_finite_and_near_the_viewpoint():
@@ -40,7 +41,8 @@ def test_components_label_the_voxel_clusters():
     a = rng.normal(0.0, 5.0, (300, 3))
     b = rng.normal(0.0, 5.0, (200, 3)) + [200.0, 0.0, 0.0]  # 200 mm away: apart
     P = np.vstack([a, b])
-    lo, hi = _bounds(P)
+    lo, hi, finite = point_bounds(P)
+    assert finite
     np.testing.assert_array_equal(lo, P.min(axis=0))
     np.testing.assert_array_equal(hi, P.max(axis=0))
     labels, n = _components(P, 8.0)

@@ -26,15 +26,16 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["NearestGrid", "nearest_kernel"]
+__all__ = ["NearestGrid", "nearest_kernel", "point_bounds"]
 
 #: Most cells a grid may have (a fixed ``cell_mm`` tiny for the cloud's extent).
 _MAX_CELLS = 1 << 26
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def _bounds(points):
-    """Lowest and highest coordinates (3,), (3,), and whether all are finite."""
+def point_bounds(points):
+    """Lowest and highest coordinates (3,), (3,) of an (N, 3) array, one pass, and
+    whether all are finite."""
     x0 = y0 = z0 = np.inf
     x1 = y1 = z1 = -np.inf
     bad = 0.0
@@ -261,7 +262,7 @@ class NearestGrid:
         n = P.shape[0]
         if n == 0:
             raise ValueError("the cloud is empty: no nearest point to search")
-        lo, hi, finite = _bounds(P)
+        lo, hi, finite = point_bounds(P)
         if not finite:
             raise ValueError("the cloud holds non-finite coordinates")
         ext = hi - lo

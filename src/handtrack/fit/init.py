@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 from scipy import ndimage
 
+from handtrack.cloud.nearest import point_bounds
 from handtrack.model.hand import FINGERS, HandMeasurements
 from handtrack.model.skeleton import PARAM_INDEX
 
@@ -68,21 +69,6 @@ def _in_range(points, viewpoint, max_range):
         # a NaN or an infinite coordinate makes d2 NaN or inf: never below r2
         out[i] = d2 < r2
     return out
-
-
-@njit(cache=True, nogil=True)
-def _bounds(points):
-    """Per-axis minimum and maximum of an (N, 3) array, N >= 1 (one pass)."""
-    lo = points[0].copy()
-    hi = points[0].copy()
-    for i in range(1, points.shape[0]):
-        for k in range(3):
-            v = points[i, k]
-            if v < lo[k]:
-                lo[k] = v
-            elif v > hi[k]:
-                hi[k] = v
-    return lo, hi
 
 
 @njit(cache=True, nogil=True)
@@ -131,7 +117,7 @@ def _components(points, voxel_mm, max_cells: float = 40e6):
     the product of the sides overflows no integer).
     """
     points = np.ascontiguousarray(points, dtype=float)
-    lo, hi = _bounds(points)
+    lo, hi, _ = point_bounds(points)  # (finite: the caller kept finite points only)
     span = hi - lo
 
     def cells(v):

@@ -74,6 +74,28 @@ def rotvec_to_matrix_and_jacobian(r):
 
 
 @njit(cache=True, nogil=True)
+def _add_twist(tw, a, w, p):
+    """Adds to parameter ``a``'s twist the turn at angular velocity ``w`` about an
+    axis through ``p``: ``(w, -w x p)``."""
+    tw[a, 0] += w[0]
+    tw[a, 1] += w[1]
+    tw[a, 2] += w[2]
+    tw[a, 3] += -(w[1] * p[2] - w[2] * p[1])
+    tw[a, 4] += -(w[2] * p[0] - w[0] * p[2])
+    tw[a, 5] += -(w[0] * p[1] - w[1] * p[0])
+
+
+@njit(cache=True, nogil=True)
+def _moved(out, base, M, q, o):
+    """``out = base + M (q - o)``: the world position of rest point ``q`` on a bone
+    turned by ``M`` whose rest point ``o`` sits at ``base``."""
+    for i in range(3):
+        out[i] = base[i]
+        for j in range(3):
+            out[i] += M[i, j] * (q[j] - o[j])
+
+
+@njit(cache=True, nogil=True)
 def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, bone_cup,
             cup_gain, cup_axis, cup_pivot):
     """Bone poses and parameter twists for one pose.
@@ -124,44 +146,23 @@ def forward(params, bone_parent, bone_origin, bone_dofs, dof_axis, mirror, bone_
     for b in range(1, B):
         p = bone_parent[b]
         M = Rb[p].copy()
-        for i in range(3):
-            cb[b, i] = cb[p, i]
-            for j in range(3):
-                cb[b, i] += M[i, j] * (bone_origin[b, j] - bone_origin[p, j])
+        _moved(cb[b], cb[p], M, bone_origin[b], bone_origin[p])
         a = bone_cup[b]
         if a >= 0:  # the coupled turn about the pivot, before the bone's own angles
             g = cup_gain[b]
             ax = cup_axis[b]
             pw = np.empty(3)
-            for i in range(3):
-                pw[i] = cb[p, i]
-                for j in range(3):
-                    pw[i] += M[i, j] * (cup_pivot[b, j] - bone_origin[p, j])
-            w = (sgn * g) * (M @ ax)
-            tw[a, 0] += w[0]
-            tw[a, 1] += w[1]
-            tw[a, 2] += w[2]
-            tw[a, 3] += -(w[1] * pw[2] - w[2] * pw[1])
-            tw[a, 4] += -(w[2] * pw[0] - w[0] * pw[2])
-            tw[a, 5] += -(w[0] * pw[1] - w[1] * pw[0])
+            _moved(pw, cb[p], M, cup_pivot[b], bone_origin[p])
+            _add_twist(tw, a, (sgn * g) * (M @ ax), pw)
             M = M @ _rotation(ax[0], ax[1], ax[2], g * params[a])
-            for i in range(3):
-                cb[b, i] = pw[i]
-                for j in range(3):
-                    cb[b, i] += M[i, j] * (bone_origin[b, j] - cup_pivot[b, j])
+            _moved(cb[b], pw, M, bone_origin[b], cup_pivot[b])
         for k in range(bone_dofs.shape[1]):
             a = bone_dofs[b, k]
             if a < 0:
                 continue
             ax = dof_axis[a]
-            w = sgn * (M @ ax)
             # added: a cupping bone's own flexion carries its coupled turn's twist too
-            tw[a, 0] += w[0]
-            tw[a, 1] += w[1]
-            tw[a, 2] += w[2]
-            tw[a, 3] += -(w[1] * cb[b, 2] - w[2] * cb[b, 1])
-            tw[a, 4] += -(w[2] * cb[b, 0] - w[0] * cb[b, 2])
-            tw[a, 5] += -(w[0] * cb[b, 1] - w[1] * cb[b, 0])
+            _add_twist(tw, a, sgn * (M @ ax), cb[b])
             M = M @ _rotation(ax[0], ax[1], ax[2], params[a])
         Rb[b] = M
     return Rb, cb, tw
