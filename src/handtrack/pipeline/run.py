@@ -335,26 +335,34 @@ class Tracking:
         reconstructed in a thread (``overlap``) while f is fitted, in the region
         predicted from the fits up to f - 1 (``steps=2``: the result does not
         depend on the thread); after the hand is found afresh the next frame's
-        region is stale and that frame is redone around the new hand."""
+        region is stale and that frame is redone around the new hand. Frame
+        f + 2 is submitted as soon as f is fitted, before f's result is handed
+        on (written, shown), so that the reconstruction thread does not wait
+        for the writers."""
         from handtrack.stereo.prefetch import Prefetcher
 
         src, tracker, margin = self.source, self.tracker, self.roi_margin_mm
         start, n = int(getattr(src, "start", 0)), int(src.frames)
+        regions = {}                       # the regions the frames were submitted with
         with Prefetcher(self.reconstructor, src.frame, threaded=self.overlap,
                         read_ahead=READ_AHEAD, frames=n) as pre:
-            if start < n:
-                # the first frame (or the first after a resume) in the whole view
-                pre.submit(start, None)
+
+            def submit(f, region):
+                if f < n:
+                    regions[f] = region
+                    pre.submit(f, region)
+
+            # the first frame (or the first after a resume) in the whole view
+            submit(start, None)
+            submit(start + 1, tracker.predicted_region(steps=2, margin_mm=margin))
             for f in range(start, n):
                 t0 = time.perf_counter()
-                next_region = None
-                if f + 1 < n:
-                    next_region = tracker.predicted_region(steps=2, margin_mm=margin)
-                    pre.submit(f + 1, next_region)
                 job = pre.result(f)
+                regions.pop(f, None)
                 o = self._step_job(job)
-                if next_region is not None and o.status in ("init", "reinit", "sized"):
+                if regions.get(f + 1) is not None and o.status in ("init", "reinit", "sized"):
                     pre.redo(f + 1, tracker.predicted_region(steps=1, margin_mm=margin))
+                submit(f + 2, tracker.predicted_region(steps=2, margin_mm=margin))
                 yield self._job_result(job, o, t0)
 
     def _regions_in_order(self):
