@@ -289,7 +289,10 @@ def _even_subset(X, faces, n_max: int, seed: int = 0) -> np.ndarray:
     shift = (seed * 0.6180339887498949) % 1.0
     for _ in range(30):
         keys = np.floor(X / side + shift).astype(np.int64)
-        _, first = np.unique(keys, axis=0, return_index=True)  # in the order of the keys
+        keys -= keys.min(axis=0)
+        dims = keys.max(axis=0) + 1
+        flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # lexicographic
+        _, first = np.unique(flat, return_index=True)  # in the order of the keys
         if len(first) >= n_max:
             break
         side *= 0.98 * np.sqrt(len(first) / n_max)
