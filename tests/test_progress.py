@@ -37,6 +37,23 @@ def test_log_lines_every_few_seconds_when_not_a_terminal(monkeypatch):
     assert off.getvalue() == ""
 
 
+def test_a_callable_note_is_made_only_for_the_lines_written(monkeypatch):
+    clock = _Clock(monkeypatch)
+    log, calls = io.StringIO(), []
+
+    def note():
+        calls.append(clock.t)
+        return f"at {clock.t:.0f}"
+
+    with Progress(10, "tracking", stream=log, log_every=4.0) as p:
+        for _ in range(10):
+            clock.t += 1.0
+            p.advance(note=note)
+    assert calls == [4.0, 8.0, 10.0]
+    assert [ln.rsplit(" ", 2)[-2:] for ln in log.getvalue().splitlines()] == \
+        [["at", "4"], ["at", "8"], ["at", "10"]]
+
+
 def test_compile_notice_only_on_a_cold_cache(tmp_path, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     pkg = tmp_path / "handtrack"

@@ -110,9 +110,12 @@ class Progress:
             self.enabled = False
         self._wrote = True
 
-    def advance(self, n: int = 1, note: str = "") -> None:
+    def advance(self, n: int = 1, note="") -> None:
         """Count ``n`` more items done; redraw (terminal, at most 10 times a second) or
-        write a log line (every ``log_every`` seconds, and at the last item)."""
+        write a log line (every ``log_every`` seconds, and at the last item).
+
+        ``note`` is a str, or a callable giving one, called only when a line
+        is written (a note that costs something to make, e.g. medians)."""
         self.done += n
         if not self.enabled:
             return
@@ -122,13 +125,13 @@ class Progress:
             if now - self._last < 0.1 and not finished:
                 return
             self._last = now
-            self._write("\r" + self._line(note)[:120].ljust(80))
+            self._write("\r" + self._line(note() if callable(note) else note)[:120].ljust(80))
         elif now - self._last >= self.log_every or finished:
             # the rate of the last interval: the first items' (compiling) do not skew it
             rate = (self.done - self._last_done) / (now - self._last) if now > self._last \
                 else None
             self._last, self._last_done = now, self.done
-            self._write(self._line(note, rate) + "\n")
+            self._write(self._line(note() if callable(note) else note, rate) + "\n")
 
     def close(self) -> None:
         """End the display (the terminal's line)."""

@@ -11,40 +11,18 @@ import copy
 
 import numpy as np
 import pytest
+from image_sequences import image_sequence
 
 from handtrack.fit.tracker import Tracker, TrackerSettings
-from handtrack.imaging.bayer import mosaic
-from handtrack.io.hand_file import write_hand
-from handtrack.io.joints import read_joints, write_joints
-from handtrack.io.sequence import read_sequence, write_sequence
+from handtrack.io.joints import read_joints
+from handtrack.io.sequence import read_sequence
 from handtrack.pipeline import track_sequence
 from handtrack.pipeline.sources import SequenceSource
 from handtrack.stereo.sequence import SequenceReconstructor
-from handtrack.synth.synthesize import FPS, Synthesizer, _write_png
-
-SIZE = (640, 480)
 
 
-def _sequence(path, frames, motion="open_close", moves=None, keep=None):
-    """A synthetic sequence whose wrist is moved by ``moves[f]`` (mm) at frame f; only
-    its first ``keep`` frames written (the motion's speed is that of ``frames``)."""
-    synth = Synthesizer(motion, frames, 0, images=True, n_cameras=2, image_size=SIZE)
-    frames = frames if keep is None else keep
-    if moves is not None:
-        synth.poses[:, :3] += np.asarray(moves, dtype=float)
-    path.mkdir(parents=True)
-    write_hand(synth.hand, path / "hand.yaml")
-    truth = np.empty((frames, 21, 3))
-    for fr in synth:
-        if fr.index >= frames:
-            break
-        truth[fr.index] = fr.joints
-        for cam, rgb in fr.images.items():
-            _write_png(path / cam / f"{fr.index:06d}.png", mosaic(rgb, "RGGB"))
-    write_joints(path / "ground_truth.csv", np.arange(frames), truth)
-    write_sequence({"fps": FPS, "frames": frames, "side": synth.hand.side,
-                    "cameras": synth.cameras}, path)
-    return path, truth
+def seq_frames(seq):
+    return read_sequence(seq).frames
 
 
 def _errors(out, truth):
@@ -55,7 +33,7 @@ def _errors(out, truth):
 @pytest.fixture(scope="module")
 def steady(tmp_path_factory):
     # the first 6 frames of the 10-frame motion the bars were measured on
-    return _sequence(tmp_path_factory.mktemp("roi") / "seq", 10, keep=6)
+    return image_sequence(tmp_path_factory.mktemp("roi") / "seq", 10, keep=6)
 
 
 def test_the_region_path_gives_the_full_frame_joints(steady):
@@ -98,9 +76,20 @@ def test_the_region_path_gives_the_full_frame_joints(steady):
     assert all(c < 0.7 * n for c, n in sizes), sizes  # the region is a part of the view
 
 
-def test_track_sequence_times_its_stages_and_the_thread_changes_no_result(steady, tmp_path):
+def test_track_sequence_times_its_stages_and_the_thread_changes_no_result(steady, tmp_path,
+                                                                          capsys, monkeypatch):
     seq, truth = steady
-    s_roi = track_sequence(seq, tmp_path / "roi", progress=False, overlap=True)
+    monkeypatch.setenv("HANDTRACK_LOG_EVERY_S", "0")   # a log line for every frame
+    s_roi = track_sequence(seq, tmp_path / "roi", progress=True, overlap=True)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("tracking: ")]
+    assert len(lines) == seq_frames(seq)
+    # the last line: the stage medians over the last frames (here all of them), as summary.json
+    words = lines[-1].split(" ms, conf ")[0].split()
+    shown = dict(zip(words[-16::2], map(float, words[-15::2]), strict=True))
+    short = {"read": "rd", "colour": "col", "rectify": "rect", "disparity": "disp",
+             "cloud": "cld", "filters": "filt", "fit": "fit", "total": "tot"}
+    for k, v in s_roi["stage_ms"].items():
+        assert abs(shown[short[k]] - v) <= 0.5 + 1e-9, (lines[-1], s_roi["stage_ms"])
     s_serial = track_sequence(seq, tmp_path / "serial", progress=False, overlap=False)
     s_full = track_sequence(seq, tmp_path / "full", progress=False, full_frame=True)
     # the first frame is found in the whole view, the second's region is predicted
@@ -132,7 +121,7 @@ def test_a_hand_out_of_its_region_is_found_within_5_frames(tmp_path, case):
     else:  # out of the view for two frames, then back where it was
         moves[k:back, 0] = 1000.0
     # the open hand (a closing fist is hard to find from scratch, region or not)
-    seq, truth = _sequence(tmp_path / "seq", frames, motion="wave" if case == "leave"
+    seq, truth = image_sequence(tmp_path / "seq", frames, motion="wave" if case == "leave"
                            else "open_close", moves=moves)
     s = track_sequence(seq, tmp_path / "out", progress=False)
     err = _errors(tmp_path / "out", truth)

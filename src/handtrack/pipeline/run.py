@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -133,6 +134,14 @@ def _stage_medians(rows) -> dict:
     rows = list(rows)
     return {k: round(float(np.median([r.get(k, 0.0) for r in rows])), 2) for k in STAGE_NAMES
             if any(k in r for r in rows)}
+
+
+def _progress_note(recent, confidence, note) -> str:
+    """The progress line's end: the last frames' stage medians, the confidence and
+    ``on_frame``'s note (when it gave a str)."""
+    med = _stage_medians(recent)
+    return (" ".join(f"{_SHORT[k]} {v:.0f}" for k, v in med.items())
+            + f" ms, conf {confidence:.2f}" + (f" {note}" if isinstance(note, str) else ""))
 
 
 def make_settings(settings: TrackerSettings | None = None, **changes) -> TrackerSettings:
@@ -591,11 +600,9 @@ def track_sequence(seq_path, out, hand_path=None, settings: TrackerSettings | No
                     for sink in sinks:
                         sink.write(r)
                     recent = (recent + [r.timings])[-30:]
-                    med = _stage_medians(recent)
                     note = on_frame(r.frame, r) if on_frame is not None else None
-                    prog.advance(note=" ".join(f"{_SHORT[k]} {v:.0f}" for k, v in med.items())
-                                 + f" ms, conf {r.confidence:.2f}"
-                                 + (f" {note}" if isinstance(note, str) else ""))
+                    # the medians only when a line is written (0.3 ms a frame otherwise)
+                    prog.advance(note=partial(_progress_note, recent, r.confidence, note))
             finally:
                 writer.info.update(run.size_info())
     (Path(out) / STATE_FILE).unlink(missing_ok=True)   # complete: nothing to resume
