@@ -40,6 +40,7 @@ def _run(*args):
     (["--d-max", "abc"], "--d-max"),
     (["--max-points", "10"], "--max-points"),
     (["--smoothing", "-0.5"], "--smoothing"),
+    (["--hold", "-0.1"], "--hold"),
     (["--unit", "inch"], "--unit"),
 ])
 def test_bad_track_options_are_one_line_and_status_2(seq, tmp_path, args, option):
@@ -72,7 +73,8 @@ def test_help_shows_every_default_and_they_are_the_trackers():
     s = TrackerSettings()
     for option, value in (("-K, --k", s.fit.K), ("--max-iter", s.fit.max_iter),
                           ("--d-max", s.d_max), ("--max-points", s.max_points),
-                          ("--smoothing", s.smoothing), ("--unit", "mm"), ("--model", s.model),
+                          ("--smoothing", s.smoothing), ("--hold", s.hold), ("--unit", "mm"),
+                          ("--model", s.model),
                           ("--palm", s.palm_ellipsoids)):
         m = re.search(re.escape(option) + r" .*?\[default: ([^\];]+)[\];]", text)
         assert m, option

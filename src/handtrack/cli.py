@@ -384,7 +384,7 @@ def reconstruct(seq, out, stereo, depth):
 # The tracker's defaults (TrackerSettings and its FitSettings), shown by --help;
 # tests/test_cli_options.py checks that they are the tracker's.
 _K_DEFAULT, _MAX_ITER_DEFAULT, _ROBUST_DEFAULT = 0.8, 10, True
-_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT = 100.0, 10000
+_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT, _HOLD_DEFAULT = 100.0, 10000, 0.0
 
 
 _TRACKER_OPTIONS = [
@@ -428,6 +428,12 @@ _TRACKER_OPTIONS = [
     click.option("--smoothing", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
                  help="Weight of the temporal prior toward each frame's predicted pose (0: off; "
                  "0.5 smooths noisy stereo tracks)."),
+    click.option("--hold", type=click.FloatRange(min=0.0), default=_HOLD_DEFAULT,
+                 show_default=True,
+                 help="Weight of the prior keeping each joint angle near its last frame's "
+                 "value: an angle the data do not see (a hidden thumb) stays where it was "
+                 "seen (0: off; 0.1 held a hidden thumb, but slows fingers that move "
+                 "very fast)."),
 ]
 
 
@@ -439,7 +445,7 @@ def _tracker_options(command):
 
 
 def _tracker_settings(model, k, d_max, max_iter, max_points, robust, no_escape, no_predict,
-                      calibrate_size, palm, smoothing, distance, no_size):
+                      calibrate_size, palm, smoothing, distance, no_size, hold):
     """TrackerSettings from the values of :data:`_TRACKER_OPTIONS`."""
     from dataclasses import replace
 
@@ -448,7 +454,7 @@ def _tracker_settings(model, k, d_max, max_iter, max_points, robust, no_escape, 
     fit = replace(TrackerSettings().fit, K=k, max_iter=max_iter, robust=robust)
     settings = TrackerSettings(model=model, fit=fit, d_max=d_max, max_points=max_points,
                                escape=not no_escape, predict=not no_predict,
-                               calibrate_size=calibrate_size, smoothing=smoothing,
+                               calibrate_size=calibrate_size, smoothing=smoothing, hold=hold,
                                palm_ellipsoids=int(palm), distance=distance)
     if no_size:
         settings = replace(settings, online_size=False, calibrate_size=False)
@@ -472,8 +478,8 @@ def _tracker_settings(model, k, d_max, max_iter, max_points, robust, no_escape, 
 @click.option("--postures", "postures", type=click.Path(dir_okay=False), default=None,
               metavar="FILE", help="With --gestures: a posture file extending the vocabulary.")
 def track(seq, out, hand, model, source, unit, stereo, k, d_max, max_iter, max_points, robust,
-          no_escape, no_predict, calibrate_size, distance, no_size, palm, smoothing, resume,
-          full_frame, gestures, vocabulary, postures):
+          no_escape, no_predict, calibrate_size, distance, no_size, palm, smoothing, hold,
+          resume, full_frame, gestures, vocabulary, postures):
     """Track the hand through the sequence SEQ and write OUT/joints.csv, poses.csv,
     summary.json.
 
@@ -488,7 +494,8 @@ def track(seq, out, hand, model, source, unit, stereo, k, d_max, max_iter, max_p
     from handtrack.pipeline import track_sequence
 
     settings = _tracker_settings(model, k, d_max, max_iter, max_points, robust, no_escape,
-                                 no_predict, calibrate_size, palm, smoothing, distance, no_size)
+                                 no_predict, calibrate_size, palm, smoothing, distance, no_size,
+                                 hold)
     on_frame = rec = None
     if gestures:
         from handtrack.io.sequence import read_sequence
@@ -535,7 +542,7 @@ def track(seq, out, hand, model, source, unit, stereo, k, d_max, max_iter, max_p
 @_tracker_options
 def batch(sources, out, scheduler, workers, force, hand, model, source, unit, stereo, k, d_max,
           max_iter, max_points, robust, no_escape, no_predict, calibrate_size, distance, no_size,
-          palm, smoothing):
+          palm, smoothing, hold):
     """Track many sequences on a Dask cluster, one task each, into OUT/<name>/
     (what `handtrack track` writes), then print and write OUT/batch_summary.csv.
 
@@ -554,7 +561,8 @@ def batch(sources, out, scheduler, workers, force, hand, model, source, unit, st
         raise InputError("give --workers (a local cluster) or --scheduler, not both",
                          field="--workers")
     settings = _tracker_settings(model, k, d_max, max_iter, max_points, robust, no_escape,
-                                 no_predict, calibrate_size, palm, smoothing, distance, no_size)
+                                 no_predict, calibrate_size, palm, smoothing, distance, no_size,
+                                 hold)
     summary = run_batch(list(sources), out, client=scheduler, workers=workers, force=force,
                         hand=hand, source=source, stereo_method=stereo, settings=settings,
                         unit=unit, progress=True)
@@ -647,6 +655,8 @@ def view(out, seq, gif, png, every, camera, surface, spacing, max_points, no_htm
               help="At most this many cloud points per frame.")
 @click.option("--smoothing", type=float, default=0.0, show_default=True,
               help="Weight of the temporal prior toward each frame's predicted pose.")
+@click.option("--hold", type=click.FloatRange(min=0.0), default=_HOLD_DEFAULT, show_default=True,
+              help="Weight of the prior keeping each joint angle near its last frame's value.")
 @click.option("--every-frame", is_flag=True,
               help="Recordings (video files, depth folders and recordings): track every "
                    "frame, none dropped, instead of their frames as they come at their rate.")
@@ -659,7 +669,7 @@ def view(out, seq, gif, png, every, camera, surface, spacing, max_points, no_htm
 @click.option("--full-frame", is_flag=True, help="Cameras: reconstruct every frame over the "
               "whole images and depth range (slower), not only where the tracked hand can be.")
 def live(cameras, calibration, depth, simulate, frames, seconds, size, out, hand, model, stereo,
-         max_points, smoothing, every_frame, max_frames, preview, port, full_frame):
+         max_points, smoothing, hold, every_frame, max_frames, preview, port, full_frame):
     """Track live from cameras, a depth sensor, recordings or a simulation.
 
     Always works on the newest frame (older ones are dropped and counted),
@@ -724,7 +734,8 @@ def live(cameras, calibration, depth, simulate, frames, seconds, size, out, hand
                           else src.depth_camera.camera())
         info = {"live_source": f"simulated {simulate}", "simulated_frames": frames,
                 "delivered_frames": len(src)}
-    settings = TrackerSettings(model=model, max_points=max_points, smoothing=smoothing)
+    settings = TrackerSettings(model=model, max_points=max_points, smoothing=smoothing,
+                               hold=hold)
     server = None
     if preview:
         from handtrack.pipeline.preview import PreviewServer

@@ -45,6 +45,7 @@ from handtrack.fit.forearm_cut import behind_wrist, samples_in_front
 from handtrack.fit.frame import FitSettings, fit_frame, model_surface_samples, strided_subset
 from handtrack.fit.init import _skin_mask, global_pose_candidates, segment_hand, shifted_fingers
 from handtrack.fit.online_size import OnlineSizer, OnlineSizeSettings
+from handtrack.fit.prior import PoseHold, TemporalPrior
 from handtrack.fit.recovery import Recovery, recovery_candidates
 from handtrack.model.hand import JOINT_INDEX, HandMeasurements
 from handtrack.model.hand_model import HandModel
@@ -95,6 +96,27 @@ class TrackerSettings:
         Weight of the temporal prior (:class:`handtrack.fit.prior.TemporalPrior`)
         pulling each frame's pose toward its prediction, beside E1 and E2
         (0: none).
+    hold : float
+        Weight of :class:`handtrack.fit.prior.PoseHold`, keeping each joint
+        angle near its value in the last frame when that frame's fit was
+        confident (at or above the escape's threshold; a Huber pull, bounded
+        beyond 0.1 rad; a held fit that comes out below that threshold is
+        redone without it): an angle the data do not determine, like the IP
+        of a thumb whose last phalanx is hidden behind the palm, stays where
+        it was seen instead of drifting toward nearby points of other fingers
+        (0: none, the default). Measured at 0.1 against 0: the thumb tip of a
+        stereo sequence that hides it for 10 frames (``mixed``, seed 14,
+        frames 20-36) 40 -> 18 mm at its worst; bench_recovery's stereo cases
+        all back within 20 mm from the first frame (9 of 10 by the 5th
+        without); the 8-sequence stereo harness 3.31 -> 3.32 mm,
+        bench_pipeline's sequences 3.48 -> 3.37 (2 cameras) and 3.21 -> 3.26
+        (3 cameras), the depth harness 2.55 -> 2.54; but 6-frame clouds whose
+        fingers close and open by up to 40 degrees a frame, with a dropped
+        frame (12 motions, tests/fit/test_track_command.py's kind) 2.66 ->
+        2.94 mm, 7 -> 10 frames over 5 mm: it is off until it tells a hidden
+        angle from a fast one. A quadratic hold measured lower means on
+        stereo (3.12 mm) but lagged fast fingers (an opening index 33 mm
+        behind).
     recheck_above : float or None
         When the fit from the constant-velocity prediction ends with an
         energy above this many times the median energy of the last frames,
@@ -205,6 +227,7 @@ class TrackerSettings:
     max_points: int = 10000
     predict: bool = True
     smoothing: float = 0.0
+    hold: float = 0.0
     recheck_above: float | None = 1.3
     escape: bool = True
     escape_below: float = 0.9
@@ -523,6 +546,22 @@ class Tracker:
                          viewpoint=self.views, extra_terms=extra_terms,
                          frustum=self.frustum)
 
+    def _fit_from(self, P, start, status, prior):
+        """A frame's first fit, from ``start`` with the ``prior`` terms; when it ends far
+        above the recent energies (``recheck_above``), also from the last pose, keeping
+        the lower. Returns ``(fit, iterations)``."""
+        s = self.settings
+        res = self._fit(self.variant, P, start, self._samples, extra_terms=prior)
+        n_iter = res.iterations
+        if (s.recheck_above is not None and status == "tracked" and start is not self._prev
+                and len(self._recent_energy) >= 3
+                and res.energy > s.recheck_above * float(np.median(self._recent_energy))):
+            r2 = self._fit(self.variant, P, self._prev, self._samples, extra_terms=prior)
+            n_iter += r2.iterations
+            if r2.energy < res.energy:
+                res = r2
+        return res, n_iter
+
     def start_from(self, params) -> None:
         """Track on from a known pose (a manual first frame, as in the report).
 
@@ -704,23 +743,25 @@ class Tracker:
             empty.time_ms = (time.perf_counter() - t0) * 1e3
             empty.status = "lost"
             return empty
-        prior = ()
-        if s.smoothing > 0 and status == "tracked":
-            from handtrack.fit.prior import TemporalPrior
-
-            prior = ((TemporalPrior(start), s.smoothing),)
-        res = self._fit(self.variant, P, start, self._samples, extra_terms=prior)
-        n_iter += res.iterations
-        if (s.recheck_above is not None and status == "tracked" and start is not self._prev
-                and len(self._recent_energy) >= 3
-                and res.energy > s.recheck_above * float(np.median(self._recent_energy))):
-            r2 = self._fit(self.variant, P, self._prev, self._samples, extra_terms=prior)
-            n_iter += r2.iterations
-            if r2.energy < res.energy:
-                res = r2
+        smooth = ((TemporalPrior(start), s.smoothing),) \
+            if s.smoothing > 0 and status == "tracked" else ()
+        # the last pose is held only when it was a confident fit (not a local minimum the
+        # escape has yet to leave, nor a pose given by start_from)
+        held = s.hold > 0 and status == "tracked" and bool(self._recent) and \
+            self._recent[-1] >= self._escape_threshold()
+        prior = (*smooth, (PoseHold(self._prev), s.hold)) if held else smooth
+        res, it = self._fit_from(P, start, status, prior)
+        n_iter += it
+        conf = self.confidence(model, res.params_full, P, self._samples)
+        if held and conf < self._escape_threshold():
+            # a poor fit: the hand moved more than the hold lets it, or the fit fell into a
+            # local minimum, which the escape leaves best from where the data alone take
+            # it (tests/fit/test_tracker.py's escape): the frame again without the hold
+            res, it = self._fit_from(P, start, status, smooth)
+            n_iter += it
+            conf = self.confidence(model, res.params_full, P, self._samples)
         if status == "tracked":
             self._recent_energy = (self._recent_energy + [res.energy])[-15:]
-        conf = self.confidence(model, res.params_full, P, self._samples)
         if s.escape and self.variant.name in ("26", "21", "18") and (
                 conf < self._escape_threshold() or self._pinned_poor(res.params_full, conf)):
             for direction in (+1, -1):
