@@ -83,3 +83,29 @@ def test_whole_views_are_searched_at_the_search_row_step():
     rec.search_row_step = 4
     assert reconstruct_in(rec, [], "R", {}) == (2, "R")
     assert reconstruct_in(rec, [], None, {}) == (4, None)
+
+
+def test_opencv_runs_one_thread_while_the_reconstruction_thread_runs_and_is_set_back():
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        seen = []
+
+        class _Counting(_Rec):
+            def reconstruct(self, raws, region, timings):
+                seen.append(cv2.getNumThreads())
+                return super().reconstruct(raws, region, timings)
+
+        with Prefetcher(_Counting(), _reader([]), threaded=True, frames=2) as pre:
+            pre.submit(0)
+            pre.submit(1)
+            pre.result(0), pre.result(1)
+        assert seen == [1, 1] and cv2.getNumThreads() == 2
+        with Prefetcher(_Counting(), _reader([]), threaded=False, frames=1) as pre:
+            pre.submit(0)
+            pre.result(0)
+        assert seen[-1] == 2 and cv2.getNumThreads() == 2
+    finally:
+        cv2.setNumThreads(before)

@@ -4,7 +4,14 @@
 gives, e.g. :meth:`handtrack.pipeline.sources.SequenceSource.frame`) and runs
 :meth:`SequenceReconstructor.reconstruct` of it in one worker thread
 while the caller fits the previous frame; OpenCV's matcher and the numba
-kernels release the GIL, so the two run on two cores. It changes no result:
+kernels release the GIL, so the two run on two cores. While it runs threaded,
+OpenCV's own thread pool is set to one thread (and set back by
+:meth:`Prefetcher.close`): the loop's threads already fill the cores, and the
+pool's workers waiting for work cost CPU (bench_pipeline's 2-camera
+sequences, 5 interleaved pairs of runs: medians 53.7 -> 47.1 ms of CPU a
+frame and 31.9 -> 35.0 frames/s, the gain largest when the machine is busy;
+3 cameras, 3 pairs: no difference, 26.4 and 26.3 frames/s; the same joints).
+It changes no result:
 each frame is reconstructed from the region the caller gave when it asked
 for it (which must therefore not depend on the fit that runs meanwhile, see
 :func:`handtrack.fit.region.predicted_region`'s ``steps``), and
@@ -24,6 +31,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 __all__ = ["FrameJob", "Prefetcher"]
@@ -100,7 +108,8 @@ class Prefetcher:
         ``read`` stage. It is called in the worker thread, so it must read by
         frame number (a sequence on disk), not from a live stream.
     threaded : bool
-        False: :meth:`result` does the work itself, in order (same results).
+        False: :meth:`result` does the work itself, in order (same results),
+        and OpenCV keeps its threads.
     read_ahead : int
         Threaded: frames read (files decoded) ahead of the one being
         reconstructed, in a thread of their own, so that decoding, the
@@ -125,6 +134,10 @@ class Prefetcher:
         self._reads = {}           # frame -> future of (input, ms)
         self._next_read = None     # the next frame to read ahead
         self._jobs = {}
+        self._cv_threads = None    # OpenCV's thread count to set back on close
+        if threaded:
+            self._cv_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
 
     def _timed_read(self, frame):
         t0 = time.perf_counter()
@@ -196,6 +209,9 @@ class Prefetcher:
             self._pool.shutdown(wait=True)
         if self._reader is not None:
             self._reader.shutdown(wait=True)
+        if self._cv_threads is not None:
+            cv2.setNumThreads(self._cv_threads)
+            self._cv_threads = None
 
     def __enter__(self):
         return self
