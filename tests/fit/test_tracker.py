@@ -108,12 +108,16 @@ def test_shifted_fingers_moves_every_finger_one_over(model):
     np.testing.assert_array_equal(c[:10], a[:10])  # global pose and thumb untouched
 
 
-def test_escape_from_a_finger_shifted_local_minimum(hand, model, surface):
+@pytest.mark.parametrize("hold", [0.0, 0.1])
+def test_escape_from_a_finger_shifted_local_minimum(hand, model, surface, hold):
     """Report Fig. 18: the model's fingers sit in the wrong fingers of the cloud.
 
     The cloud: index, ring and little curled, middle straight. The model comes
     from the pose shifted one finger over (index, middle and little curled, the
-    ring straight), a local minimum that LM alone does not leave.
+    ring straight), a local minimum that LM alone does not leave. The hold
+    (``--hold``) must not keep the model there: held, the escape failed on 3 of 12
+    clouds of this kind instead of 1 (now a pose given to a fresh tracker is not
+    held, and a held fit that comes out poor is redone without the hold).
     """
     truth = facing_pose(model)
     for finger, curled in (("index", 1), ("middle", 0), ("ring", 1), ("little", 1)):
@@ -124,7 +128,7 @@ def test_escape_from_a_finger_shifted_local_minimum(hand, model, surface):
     cloud = surface.cloud(truth, n=10000, seed=5)
     result = {}
     for escape in (False, True):
-        tracker = Tracker(hand, TrackerSettings(escape=escape, predict=False))
+        tracker = Tracker(hand, TrackerSettings(escape=escape, predict=False, hold=hold))
         tracker.start_from(wrong)  # the model sits in the wrong fingers
         out = tracker.step(cloud)
         result[escape] = (joint_error(model, out, truth), out.confidence, out.status)

@@ -745,8 +745,8 @@ class Tracker:
             return empty
         smooth = ((TemporalPrior(start), s.smoothing),) \
             if s.smoothing > 0 and status == "tracked" else ()
-        # the last pose is held only when it was a confident fit (not a local minimum the
-        # escape has yet to leave, nor a pose given by start_from)
+        # the last pose is held only when it was a confident fit: not a local minimum the
+        # escape has yet to leave, nor a pose start_from gave a fresh tracker
         held = s.hold > 0 and status == "tracked" and bool(self._recent) and \
             self._recent[-1] >= self._escape_threshold()
         prior = (*smooth, (PoseHold(self._prev), s.hold)) if held else smooth
