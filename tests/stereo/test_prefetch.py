@@ -107,5 +107,13 @@ def test_opencv_runs_one_thread_while_the_reconstruction_thread_runs_and_is_set_
             pre.submit(0)
             pre.result(0)
         assert seen[-1] == 2 and cv2.getNumThreads() == 2
+        # two runs in one process, closed in the order they were opened: set back last
+        a = Prefetcher(_Counting(), _reader([]), threaded=True, frames=1)
+        b = Prefetcher(_Counting(), _reader([]), threaded=True, frames=1)
+        a.close()
+        assert cv2.getNumThreads() == 1
+        b.close()
+        b.close()  # closing twice changes nothing
+        assert cv2.getNumThreads() == 2
     finally:
         cv2.setNumThreads(before)

@@ -5,8 +5,9 @@ gives, e.g. :meth:`handtrack.pipeline.sources.SequenceSource.frame`) and runs
 :meth:`SequenceReconstructor.reconstruct` of it in one worker thread
 while the caller fits the previous frame; OpenCV's matcher and the numba
 kernels release the GIL, so the two run on two cores. While it runs threaded,
-OpenCV's own thread pool is set to one thread (and set back by
-:meth:`Prefetcher.close`): the loop's threads already fill the cores, and the
+OpenCV's own thread pool is set to one thread (OpenCV has one such setting
+for the whole process: it is set back when the last threaded prefetcher
+closes): the loop's threads already fill the cores, and the
 pool's workers waiting for work cost CPU (bench_pipeline's 2-camera
 sequences, 5 interleaved pairs of runs: medians 53.7 -> 47.1 ms of CPU a
 frame and 31.9 -> 35.0 frames/s, the gain largest when the machine is busy;
@@ -27,6 +28,7 @@ for it (which must therefore not depend on the fit that runs meanwhile, see
 
 from __future__ import annotations
 
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -93,6 +95,34 @@ def reconstruct_in(rec, raws, region, timings):
     return rec.reconstruct(raws, region, timings, step)
 
 
+class _OneOpenCVThread:
+    """OpenCV's thread count (one setting for the whole process) held at 1 while any
+    threaded :class:`Prefetcher` runs, and set back to what it was when the last one
+    closes (two runs in threads of one process close in any order)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._users = 0
+        self._saved = None
+
+    def acquire(self) -> bool:
+        with self._lock:
+            if self._users == 0:
+                self._saved = cv2.getNumThreads()
+                cv2.setNumThreads(1)
+            self._users += 1
+        return True
+
+    def release(self) -> None:
+        with self._lock:
+            self._users -= 1
+            if self._users == 0:
+                cv2.setNumThreads(self._saved)
+
+
+_OPENCV_THREADS = _OneOpenCVThread()
+
+
 class Prefetcher:
     """Reconstructs frames one ahead, in a worker thread.
 
@@ -134,10 +164,7 @@ class Prefetcher:
         self._reads = {}           # frame -> future of (input, ms)
         self._next_read = None     # the next frame to read ahead
         self._jobs = {}
-        self._cv_threads = None    # OpenCV's thread count to set back on close
-        if threaded:
-            self._cv_threads = cv2.getNumThreads()
-            cv2.setNumThreads(1)
+        self._one_cv_thread = threaded and _OPENCV_THREADS.acquire()
 
     def _timed_read(self, frame):
         t0 = time.perf_counter()
@@ -209,9 +236,9 @@ class Prefetcher:
             self._pool.shutdown(wait=True)
         if self._reader is not None:
             self._reader.shutdown(wait=True)
-        if self._cv_threads is not None:
-            cv2.setNumThreads(self._cv_threads)
-            self._cv_threads = None
+        if self._one_cv_thread:
+            _OPENCV_THREADS.release()
+            self._one_cv_thread = False
 
     def __enter__(self):
         return self
