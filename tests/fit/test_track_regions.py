@@ -17,12 +17,9 @@ from handtrack.fit.tracker import Tracker, TrackerSettings
 from handtrack.io.joints import read_joints
 from handtrack.io.sequence import read_sequence
 from handtrack.pipeline import track_sequence
+from handtrack.pipeline.run import _SHORT
 from handtrack.pipeline.sources import SequenceSource
 from handtrack.stereo.sequence import SequenceReconstructor
-
-
-def seq_frames(seq):
-    return read_sequence(seq).frames
 
 
 def _errors(out, truth):
@@ -82,14 +79,12 @@ def test_track_sequence_times_its_stages_and_the_thread_changes_no_result(steady
     monkeypatch.setenv("HANDTRACK_LOG_EVERY_S", "0")   # a log line for every frame
     s_roi = track_sequence(seq, tmp_path / "roi", progress=True, overlap=True)
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("tracking: ")]
-    assert len(lines) == seq_frames(seq)
+    assert len(lines) == len(truth)
     # the last line: the stage medians over the last frames (here all of them), as summary.json
     words = lines[-1].split(" ms, conf ")[0].split()
     shown = dict(zip(words[-16::2], map(float, words[-15::2]), strict=True))
-    short = {"read": "rd", "colour": "col", "rectify": "rect", "disparity": "disp",
-             "cloud": "cld", "filters": "filt", "fit": "fit", "total": "tot"}
     for k, v in s_roi["stage_ms"].items():
-        assert abs(shown[short[k]] - v) <= 0.5 + 1e-9, (lines[-1], s_roi["stage_ms"])
+        assert abs(shown[_SHORT[k]] - v) <= 0.5 + 1e-9, (lines[-1], s_roi["stage_ms"])
     s_serial = track_sequence(seq, tmp_path / "serial", progress=False, overlap=False)
     s_full = track_sequence(seq, tmp_path / "full", progress=False, full_frame=True)
     # the first frame is found in the whole view, the second's region is predicted

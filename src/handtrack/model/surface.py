@@ -72,16 +72,15 @@ def grid_distance(model, params, lo, n, spacing: float, coarse: bool = True) -> 
     nc = (n + 2) // 2                     # coarse points: fine indices 0, 2, ..., 2 (nc - 1)
     vc = model.distance(_grid_points(lo, nc, 2.0 * spacing), st).reshape(tuple(nc))
     inside = vc < 0.0
-    cells = np.zeros(tuple(nc - 1), dtype=bool)   # coarse cells whose corners differ
-    any_in = np.zeros_like(cells)
-    all_in = np.ones_like(cells)
+    any_in = np.zeros(tuple(nc - 1), dtype=bool)   # per coarse cell, over its 8 corners
+    all_in = np.ones_like(any_in)
     for dx in (0, 1):
         for dy in (0, 1):
             for dz in (0, 1):
                 c = inside[dx:dx + nc[0] - 1, dy:dy + nc[1] - 1, dz:dz + nc[2] - 1]
                 any_in |= c
                 all_in &= c
-    cells = any_in & ~all_in
+    cells = any_in & ~all_in                      # coarse cells whose corners differ
     band = ndimage.binary_dilation(cells, structure=np.ones((3, 3, 3), bool))
     # the fine points of the band's cells: coarse cell c covers fine 2c .. 2c + 2
     fine = np.zeros(tuple(2 * (nc - 1) + 1), dtype=bool)

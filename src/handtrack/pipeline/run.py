@@ -352,13 +352,14 @@ class Tracking:
 
         src, tracker, margin = self.source, self.tracker, self.roi_margin_mm
         start, n = int(getattr(src, "start", 0)), int(src.frames)
-        regions = {}                       # the regions the frames were submitted with
+        in_region = set()                  # the frames submitted with a region
         with Prefetcher(self.reconstructor, src.frame, threaded=self.overlap,
                         read_ahead=READ_AHEAD, frames=n) as pre:
 
             def submit(f, region):
                 if f < n:
-                    regions[f] = region
+                    if region is not None:
+                        in_region.add(f)
                     pre.submit(f, region)
 
             # the first frame (or the first after a resume) in the whole view
@@ -367,9 +368,9 @@ class Tracking:
             for f in range(start, n):
                 t0 = time.perf_counter()
                 job = pre.result(f)
-                regions.pop(f, None)
+                in_region.discard(f)
                 o = self._step_job(job)
-                if regions.get(f + 1) is not None and o.status in ("init", "reinit", "sized"):
+                if f + 1 in in_region and o.status in ("init", "reinit", "sized"):
                     pre.redo(f + 1, tracker.predicted_region(steps=1, margin_mm=margin))
                 submit(f + 2, tracker.predicted_region(steps=2, margin_mm=margin))
                 yield self._job_result(job, o, t0)
