@@ -99,11 +99,16 @@ def test_one_pair_searches_its_whole_view_at_twice_the_region_row_step(bayer_seq
 
 def test_a_rig_matches_with_sgbm_3way_and_3_pixel_blocks_unless_told(bayer_sequence):
     from handtrack.stereo.disparity import disparity_sgbm
-    from handtrack.stereo.pipeline import pair_to_cloud
+    from handtrack.stereo.pipeline import DEFAULT_DEMOSAIC, pair_to_cloud
 
     seq = read_sequence(bayer_sequence)
     rec = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300, 900))
     assert rec.disparity_options == {"mode": "3way", "window": 3}
+    # SGBM's rig demosaics with OpenCV's bilinear, NCC's with the pipeline's default
+    assert rec.demosaic == "opencv_bilinear"
+    assert SequenceReconstructor(seq, method="ncc").demosaic == DEFAULT_DEMOSAIC
+    with pytest.raises(ValueError, match="demosaic must be one of"):
+        SequenceReconstructor(seq, demosaic="nearest")
     mine = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300, 900),
                                  disparity_options={"window": 7, "mode": "sgbm"})
     assert mine.disparity_options == {"mode": "sgbm", "window": 7}
@@ -113,8 +118,18 @@ def test_a_rig_matches_with_sgbm_3way_and_3_pixel_blocks_unless_told(bayer_seque
     cl, cr, pair, _ = rec.pairs[0]
     raw = rec.raws(images)[0]
     Q, _ = pair_to_cloud(raw[0], raw[1], cl, cr, method="sgbm", depth_range_mm=(300, 900),
-                         pair=pair, disparity_options={"mode": "3way", "window": 3})
+                         pair=pair, disparity_options={"mode": "3way", "window": 3},
+                         demosaic_method="opencv_bilinear")
     np.testing.assert_array_equal(P, Q)
+    # and another demosaicing, when asked, is the pair's own with it (not the same cloud)
+    hq = SequenceReconstructor(seq, method="sgbm", depth_range_mm=(300, 900),
+                               demosaic="anisotropic_hq")
+    P_hq, _ = hq.cloud(images)
+    Q_hq, _ = pair_to_cloud(raw[0], raw[1], cl, cr, method="sgbm", depth_range_mm=(300, 900),
+                            pair=pair, disparity_options={"mode": "3way", "window": 3},
+                            demosaic_method="anisotropic_hq")
+    np.testing.assert_array_equal(P_hq, Q_hq)
+    assert len(P_hq) != len(P) or not np.array_equal(P_hq, P)
     # the wall at 520 mm (SGBM's 1/16 pixel steps are 3.9 mm there at 240x180, with
     # 3 pixels as with 5; points more than 10 mm off: 0.5 %, 0.1 % with 5)
     err = np.abs(P[:, 2] - 520.0)

@@ -25,8 +25,9 @@ import numpy as np
 
 from handtrack.camera.camera import rotated_camera
 from handtrack.errors import InputError
+from handtrack.imaging.bayer import METHODS as DEMOSAIC_METHODS
 from handtrack.io.png import read_png
-from handtrack.stereo.pipeline import ColourFilter, pair_to_cloud
+from handtrack.stereo.pipeline import DEFAULT_DEMOSAIC, ColourFilter, pair_to_cloud
 from handtrack.stereo.rectify import cached_rectify_pair
 from handtrack.stereo.roi import PairWindow, pair_window, whole_window
 from handtrack.stereo.triangulate import merge_clouds
@@ -54,6 +55,18 @@ RIG_SGBM_MODE = "3way"
 #: 4.9 % (1 pixel: no better than 3, 7: worse).
 RIG_SGBM_WINDOW = 3
 
+#: The demosaicing of a rig's frames matched by SGBM: OpenCV's bilinear
+#: (:mod:`handtrack.imaging.bayer`), rather than the pipeline's default
+#: ``anisotropic_hq`` (:data:`handtrack.stereo.pipeline.DEFAULT_DEMOSAIC`, which
+#: NCC keeps: it measured better for NCC). On the tracking benchmarks (in-process
+#: A/B, bench_pipeline's code) the 8-sequence harness went 3.31 -> 3.22 mm and the
+#: 4 sequences of 60 frames (2 cameras) 3.48 -> 3.44, while the colour stage went
+#: 3.2-3.6 -> 0.3-0.4 ms a frame with 2 cameras and 12-15 -> 1.0-1.6 with 3; on
+#: planes textured with Kodak photographs (bench_stereo's, SGBM 3-way, block 3)
+#: the median distance to the plane is the same (0.87-0.92 against 0.85-0.93 mm),
+#: the 90th percentile 3-6 % larger.
+RIG_SGBM_DEMOSAIC = "opencv_bilinear"
+
 #: The region's row step of a rig of one pair, and of more pairs, when
 #: :class:`SequenceReconstructor` is given ``region_row_step=None``. The tracker fits
 #: at most 10,000 points: one pair's window at 1 row in 2 gives it 12,000-19,000
@@ -76,6 +89,7 @@ MANY_PAIRS_ROW_STEP = 3
 ONE_PAIR_SEARCH_FACTOR = 2
 
 __all__ = ["SequenceReconstructor", "read_image", "STAGES", "RIG_SGBM_MODE", "RIG_SGBM_WINDOW",
+           "RIG_SGBM_DEMOSAIC",
            "ONE_PAIR_ROW_STEP", "MANY_PAIRS_ROW_STEP", "ONE_PAIR_SEARCH_FACTOR",
            "region_row_step_for"]
 
@@ -133,6 +147,10 @@ class SequenceReconstructor:
         defaults to ``'3way'`` (:data:`RIG_SGBM_MODE`; ``{'mode': 'sgbm'}``
         gives OpenCV's 5-direction mode) and the block size to 3 pixels
         (:data:`RIG_SGBM_WINDOW`).
+    demosaic : str, optional
+        Demosaicing of Bayer cameras (:data:`handtrack.imaging.bayer.METHODS`);
+        default :data:`RIG_SGBM_DEMOSAIC` for SGBM, the pipeline's
+        (:data:`handtrack.stereo.pipeline.DEFAULT_DEMOSAIC`) for NCC.
     region_row_step : int or None
         In a region (:meth:`reconstruct` with ``region``), reconstruct every
         ``region_row_step``-th rectified row only
@@ -161,7 +179,7 @@ class SequenceReconstructor:
                  colour_filter: ColourFilter | None = None,
                  merge_voxel_mm: float | None = None, disparity_options: dict | None = None,
                  region_row_step: int | None = 1, keep_behind: bool = True,
-                 pair_threads: bool = True):
+                 pair_threads: bool = True, demosaic: str | None = None):
         self.seq = seq
         self.pair_threads = bool(pair_threads)
         self._pool = None  # the threads of the pairs after the first (made on first use)
@@ -173,6 +191,12 @@ class SequenceReconstructor:
             disparity_options = {"mode": RIG_SGBM_MODE, "window": RIG_SGBM_WINDOW,
                                  **(disparity_options or {})}
         self.disparity_options = disparity_options
+        if demosaic is None:
+            demosaic = RIG_SGBM_DEMOSAIC if method == "sgbm" else DEFAULT_DEMOSAIC
+        if demosaic not in DEMOSAIC_METHODS:
+            raise ValueError(f"demosaic must be one of {', '.join(DEMOSAIC_METHODS)}, "
+                             f"got {demosaic!r}")
+        self.demosaic = demosaic
         self.keep_behind = bool(keep_behind)
         where = getattr(seq, "yaml_path", None)
         if not seq.cameras:
@@ -318,7 +342,8 @@ class SequenceReconstructor:
             return pair_to_cloud(
                 raw[0], raw[1], cl, cr, method=self.method, depth_range_mm=self.depth_range_mm,
                 colour_filter=self.colour_filter, pair=pair,
-                disparity_options=self.disparity_options, roi=roi, timings=tm,
+                disparity_options=self.disparity_options, demosaic_method=self.demosaic,
+                roi=roi, timings=tm,
                 row_step=step)
 
         # each pair's stages in its own thread (OpenCV's and the kernels' work releases the
