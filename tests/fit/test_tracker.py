@@ -229,7 +229,7 @@ def test_confidence_of_a_fist_on_a_stereo_cloud_counts_what_the_pair_sees(hand, 
     assert facing.confidence(model, a, cloud, samples) < true_conf - 0.1
 
 
-@pytest.mark.parametrize("recheck", [1.3, None])
+@pytest.mark.parametrize("recheck", [TrackerSettings().recheck_above, None])
 def test_a_prediction_that_overshoots_is_checked_against_the_previous_pose(hand, model,
                                                                            surface, recheck):
     """A hand that moved fast and stopped: the constant-velocity prediction lands 40 mm

@@ -123,7 +123,14 @@ class TrackerSettings:
         the frame is fitted again from the previous pose itself and the fit of
         lower energy is kept (both fit the same points): a prediction that
         overshoots (a hand closing fast, then stopping) starts in a wrong
-        basin (None: never).
+        basin (None: never). 1.6: at 1.3 a third of the stereo frames were
+        fitted twice (the energies of stereo clouds move more from frame to
+        frame), 8 % of the fitting thread's CPU, for nothing measurable:
+        in-process A/B, bench_pipeline's 4 sequences of 60 frames, 2 cameras
+        3.444 -> 3.460 mm (3 cameras 3.190 -> 3.204) in 1.6-1.9 ms less of the
+        fitting thread a frame; the 8-sequence stereo harness 3.22 -> 3.21, the
+        depth clouds' 2.548 -> 2.553 (never: 3.53 mm on the 4 sequences, 3.30 on
+        the harness).
     escape : bool
         Relaunch poor fits from shifted-finger poses (report Fig. 18).
     escape_below : float
@@ -228,7 +235,7 @@ class TrackerSettings:
     predict: bool = True
     smoothing: float = 0.0
     hold: float = 0.0
-    recheck_above: float | None = 1.3
+    recheck_above: float | None = 1.6
     escape: bool = True
     escape_below: float = 0.9
     escape_relative: float = 0.9
