@@ -277,15 +277,23 @@ def _sequence_summary(seq_path):
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=3.0,
               show_default=True,
               help="Mahalanobis radius of the ellipse: the filter's global size.")
-def skin(images, masks, out, scale):
+@click.option("--bayer", type=click.Choice(["RGGB", "BGGR", "GRBG", "GBRG"],
+                                           case_sensitive=False), default=None,
+              help="The images are raw mosaics of this pattern (a Bayer rig's frames): "
+              "demosaiced as the tracking's stereo does, so that the ellipse sees the "
+              "colours the tracker will.")
+def skin(images, masks, out, scale, bayer):
     """Learn the skin colour ellipse from segmented images (report 2.3).
 
     The (r, g) = (R, G) / (R + G + B) chromaticities of the masked pixels give
     the ellipse's centre, axes and orientation; two images taken under the
-    tracking's lighting are enough.
+    tracking's lighting are enough. A Bayer rig's raw frames (``--bayer``) are
+    best: the ellipse is then learnt from the colours the tracker's stereo
+    makes (another demosaicing's colours can fall outside a tight ellipse).
 
     \b
     handtrack skin --images 'I/*.png' --masks 'M/*.png' --out skin.yaml
+    handtrack skin --images 'SEQ/cam0/00000[05].png' --masks 'M/*.png' --bayer RGGB --out skin.yaml
     """
     import glob
 
@@ -307,9 +315,20 @@ def skin(images, masks, out, scale):
         raise InputError(f"must be positive, got {scale}", field="--scale")
     imgs, msks = [], []
     for ip, mp in zip(img_paths, mask_paths, strict=True):
-        img = _imread(ip, cv2.IMREAD_COLOR)
+        img = _imread(ip, cv2.IMREAD_UNCHANGED if bayer else cv2.IMREAD_COLOR)
         if img is None:
             raise InputError("cannot read this image", ip)
+        if bayer:
+            from handtrack.imaging.bayer import demosaic
+            from handtrack.stereo.sequence import RIG_SGBM_DEMOSAIC
+
+            if img.ndim != 2:
+                raise InputError(f"has {img.shape[2]} channels: not a raw {bayer.upper()} "
+                                 "mosaic (one channel)", ip)
+            if img.dtype == np.uint16:
+                img = (img >> 8).astype(np.uint8)
+            img = cv2.cvtColor(demosaic(img, bayer.upper(), RIG_SGBM_DEMOSAIC),
+                               cv2.COLOR_RGB2BGR)
         m = _imread(mp, cv2.IMREAD_GRAYSCALE)
         if m is None:
             raise InputError("cannot read this mask", mp)

@@ -180,3 +180,35 @@ def test_skin_command(tmp_path):
     res = runner.invoke(main, ["skin", "--images", str(tmp_path / "I" / "*.png"),
                                "--masks", str(tmp_path / "M" / "*.png"), "--out", str(out)])
     assert res.exit_code == 2 and "cannot read this mask" in res.output
+
+
+def test_skin_command_learns_from_raw_mosaics_as_the_stereo_demosaics_them(tmp_path):
+    from handtrack.imaging.bayer import demosaic
+    from handtrack.stereo import scene
+    from handtrack.stereo.sequence import RIG_SGBM_DEMOSAIC
+
+    rng = np.random.default_rng(3)
+    images, masks = synthetic_images(rng)
+    (tmp_path / "I").mkdir()
+    (tmp_path / "M").mkdir()
+    raws = [scene.mosaic(img, "GRBG") for img in images]
+    for i, (raw, m) in enumerate(zip(raws, masks, strict=True)):
+        cv2.imwrite(str(tmp_path / "I" / f"{i:02d}.png"), raw)
+        cv2.imwrite(str(tmp_path / "M" / f"{i:02d}.png"), m.astype(np.uint8) * 255)
+    out = tmp_path / "skin.yaml"
+    args = ["skin", "--images", str(tmp_path / "I" / "*.png"), "--masks",
+            str(tmp_path / "M" / "*.png"), "--out", str(out)]
+    res = CliRunner().invoke(main, [*args, "--bayer", "grbg"])
+    assert res.exit_code == 0, res.output
+    learnt = read_skin(out)
+    ref = learn_skin([demosaic(r, "GRBG", RIG_SGBM_DEMOSAIC) for r in raws], masks)
+    np.testing.assert_allclose(learnt.centre, ref.centre, atol=1e-9)
+    np.testing.assert_allclose(learnt.axes, ref.axes, rtol=1e-6)
+    # the same mosaics read as colour images are grey: no skin ellipse of theirs is this one
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0 and abs(read_skin(out).centre[0] - ref.centre[0]) > 0.02
+    # a colour image given as a mosaic: one line naming it
+    cv2.imwrite(str(tmp_path / "I" / "00.png"), cv2.cvtColor(images[0], cv2.COLOR_RGB2BGR))
+    res = CliRunner().invoke(main, [*args, "--bayer", "RGGB"])
+    assert res.exit_code == 2 and res.output.count("\n") == 1
+    assert "00.png" in res.output and "not a raw RGGB mosaic" in res.output

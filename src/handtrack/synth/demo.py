@@ -47,12 +47,20 @@ def demo_sequence(seq_dir, progress: bool | None = None) -> tuple[Path, bool]:
 
 
 def _learn_skin(seq_dir: Path, frames=(0, 20)) -> None:
-    """Learn the skin ellipse from two segmented frames (report 2.3) into SEQ/skin.yaml."""
+    """Learn the skin ellipse from two segmented frames (report 2.3) into SEQ/skin.yaml.
+
+    The raw frames are demosaiced as the rig's stereo does
+    (:data:`handtrack.stereo.sequence.RIG_SGBM_DEMOSAIC`): the ellipse of the
+    colours of another demosaicing (``anisotropic_hq``'s, 40 % narrower on the
+    demo's hand) rejected the stereo's edge points, and the palm slid 15 mm
+    in 6 of the demo's frames (3.9 mm mean against 3.2).
+    """
     import cv2
 
     from handtrack.cloud.skin import learn_skin, write_skin
     from handtrack.imaging.bayer import demosaic
     from handtrack.io.sequence import read_sequence, write_sequence
+    from handtrack.stereo.sequence import RIG_SGBM_DEMOSAIC
 
     seq = read_sequence(seq_dir)
     cam = next(iter(seq.cameras.values()))
@@ -62,7 +70,7 @@ def _learn_skin(seq_dir: Path, frames=(0, 20)) -> None:
         raw = cv2.imread(str(seq.image_path(cam.name, f)), cv2.IMREAD_UNCHANGED)
         mask = cv2.imread(str(seq_dir / "masks" / cam.name / f"{f:06d}.png"),
                           cv2.IMREAD_UNCHANGED)
-        images.append(demosaic(raw, cam.bayer) if cam.bayer else raw)
+        images.append(demosaic(raw, cam.bayer, RIG_SGBM_DEMOSAIC) if cam.bayer else raw)
         masks.append(mask > 0)
     write_skin(learn_skin(images, masks), seq_dir / "skin.yaml")
     seq.skin = (seq_dir / "skin.yaml").resolve()
