@@ -4,6 +4,7 @@
     python benchmarks/bench_sizing.py --quick    # 3 hands, one motion
     python benchmarks/bench_sizing.py --stereo   # also 2-camera stereo images (as `track`)
     python benchmarks/bench_sizing.py --family pronated   # the other hand family
+    python benchmarks/bench_sizing.py --sizing '{"proportion_length": true}'  # a variant
 
 Each hand is the default hand changed (scaled 0.85-1.2x, longer fingers, a
 wider palm, a shorter thumb, a longer palm with shorter fingers), rendered by
@@ -30,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from handtrack.fit.evaluate import evaluate
+from handtrack.fit.online_size import OnlineSizeSettings
 from handtrack.fit.size import proportioned_hand
 from handtrack.fit.tracker import TrackerSettings
 from handtrack.io.hand_file import default_hand, read_hand, write_hand
@@ -84,6 +86,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hands", default=None, help="comma-separated subset of the hands")
     ap.add_argument("--motions", default=None)
     ap.add_argument("--json", default=None, help="also write the rows here")
+    ap.add_argument("--sizing", default=None,
+                    help="the sizing's settings (OnlineSizeSettings fields) as JSON")
     ap.add_argument("--family", default="capsule",
                     help="the synthetic hand family (capsule, pronated; comma-separated: each)")
     args = ap.parse_args(argv)
@@ -96,6 +100,8 @@ def main(argv=None) -> int:
                ["open_close"] if args.quick else ["open_close", "count"])
     sources = ["depth"] + (["stereo"] if args.stereo else [])
     base = TrackerSettings()
+    if args.sizing:
+        base = replace(base, sizing=replace(OnlineSizeSettings(), **json.loads(args.sizing)))
     rows = []
     families = args.family.split(",")
     print("| hand | family | motion | source | true hand.yaml | none (sized) | none, --no-size | "
