@@ -50,3 +50,11 @@ def test_the_demo_runs_every_stage_once_and_caches_its_sequence(tmp_path, monkey
     assert all(f >= k for f, k in zip(full_sizes, sizes, strict=True))
     assert max(full_sizes) > VIEW_POINTS and sum(full_sizes) > sum(sizes)
     assert not (out / "track" / "clouds").exists()
+    # a sequence whose skin colour was learnt with another demosaicing is made again
+    stamp = json.loads((out / "sequence" / "demo.json").read_text())
+    assert stamp["skin_demosaic"] == "opencv_bilinear"
+    (out / "sequence" / "demo.json").write_text(json.dumps({**stamp,
+                                                           "skin_demosaic": "anisotropic_hq"}))
+    third = CliRunner().invoke(main, ["demo", "--out", str(out)])
+    assert third.exit_code == 0 and "synthesis (cached)" not in third.output
+    assert json.loads((out / "sequence" / "demo.json").read_text()) == stamp

@@ -12,9 +12,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-#: What the demo films: changing any of these remakes the cached sequence.
+#: What the demo films: changing any of these (or the demosaicing its skin colour is
+#: learnt with, :data:`handtrack.stereo.sequence.RIG_SGBM_DEMOSAIC`) remakes the cached
+#: sequence.
 DEMO_SEQUENCE = {"motion": "count", "frames": 40, "seed": 7, "n_cameras": 3,
                  "image_size": [640, 480], "version": 2}
+
+
+def _stamp() -> dict:
+    """What a cached demo sequence must have been made with."""
+    from handtrack.stereo.sequence import RIG_SGBM_DEMOSAIC
+
+    return {**DEMO_SEQUENCE, "skin_demosaic": RIG_SGBM_DEMOSAIC}
 
 
 def demo_sequence(seq_dir, progress: bool | None = None) -> tuple[Path, bool]:
@@ -31,7 +40,7 @@ def demo_sequence(seq_dir, progress: bool | None = None) -> tuple[Path, bool]:
     stamp = seq_dir / "demo.json"
     if stamp.exists() and (seq_dir / "sequence.yaml").exists():
         try:
-            if json.loads(stamp.read_text()) == DEMO_SEQUENCE:
+            if json.loads(stamp.read_text()) == _stamp():
                 return seq_dir, True
         except ValueError:
             pass
@@ -42,7 +51,7 @@ def demo_sequence(seq_dir, progress: bool | None = None) -> tuple[Path, bool]:
     _learn_skin(seq_dir)
     from handtrack.io.atomic import atomic_write_text
 
-    atomic_write_text(stamp, json.dumps(DEMO_SEQUENCE) + "\n")
+    atomic_write_text(stamp, json.dumps(_stamp()) + "\n")
     return seq_dir, False
 
 
