@@ -118,10 +118,11 @@ def test_a_wider_palm_is_sized_in_its_proportions(tmp_path):
     width = [np.linalg.norm(h.joint("index_mcp") - h.joint("little_mcp"))
              for h in (sized, true_hand)]
     assert width[0] == pytest.approx(width[1], rel=0.05)
-    # measured: bones 1.1-1.3 % long, scale 1.061, palm width 1.156 (truth 1.05, 1.15);
-    # the mean joint error 4.2 mm against 3.0 with the true hand.yaml: most of these 14
-    # frames are tracked before the last refinement (at the 12th confident frame; over 30
-    # frames, benchmarks/bench_sizing.py: 3.6 against 2.6)
+    # measured: bones -0.1 to +2.3 %, scale 1.049, palm width 1.209 (truth 1.05, 1.15), the
+    # index-little MCP width 4.8 % wide; the mean joint error 3.7 mm against 3.2 with the
+    # true hand.yaml (refinements from 4 frames: bones 1.1-1.3 %, width 1.156, 4.2 against
+    # 3.0; from 8: the width 5.4 % wide): most of these 14 frames are tracked before the
+    # last refinement (at the 12th confident frame)
     assert summary["hand_scale"] * summary["palm_scales"]["width"] == pytest.approx(
         1.05 * 1.15, rel=0.05)
     assert err["sized"] <= err["true"] + 2.0, err

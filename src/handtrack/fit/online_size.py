@@ -66,7 +66,17 @@ class OnlineSizeSettings:
     refine_at : tuple of int
         Counts of confident frames at which the size is refined.
     refine_frames : int
-        Frames (spread over the confident ones so far) of a refinement.
+        Frames (spread over the confident ones so far) of a refinement. 6: with
+        4, a stereo run's refinements jumped by 4-5 % from one to the next (the
+        1.0x hand 1.014, 0.951, 0.999, 0.925), the last one deciding. On
+        bench_sizing (1.0x, 0.85x and wide palm, depth and stereo) 6 put every
+        bone within 5 % (worst 4.6 %; with 4 the 1.0x and 0.85x hands from
+        stereo 5.5-7.5 %); 8 did as well there but sized the 14-frame wide palm
+        of tests/fit/test_online_size.py 5.4 % wide. The whole benchmark with 6:
+        bones within 5 % on 8 of 14 from depth (as with 4) and 8 from stereo
+        (5 with 4), every hand of the default's proportions; on the pronated
+        hands 5 (6 with 4, 7 with 8: the same noise). About 3 s more of sizing
+        in a 30-frame run.
     fingers : bool
         Also estimate a length scale per digit (in the refinements).
     palm : bool
@@ -107,7 +117,7 @@ class OnlineSizeSettings:
     min_confidence: float = 0.7
     first_frames: int = 1
     refine_at: tuple = (4, 12, 25)
-    refine_frames: int = 4
+    refine_frames: int = 6
     fingers: bool = False
     palm: bool = False
     proportions: bool = True
