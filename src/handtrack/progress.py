@@ -28,6 +28,11 @@ def log_every() -> float:
         return 5.0
 
 
+def _text(note) -> str:
+    """A progress note: the str itself, or what a callable note gives."""
+    return note() if callable(note) else note
+
+
 class Progress:
     """A progress display.
 
@@ -125,13 +130,13 @@ class Progress:
             if now - self._last < 0.1 and not finished:
                 return
             self._last = now
-            self._write("\r" + self._line(note() if callable(note) else note)[:120].ljust(80))
+            self._write("\r" + self._line(_text(note))[:120].ljust(80))
         elif now - self._last >= self.log_every or finished:
             # the rate of the last interval: the first items' (compiling) do not skew it
             rate = (self.done - self._last_done) / (now - self._last) if now > self._last \
                 else None
             self._last, self._last_done = now, self.done
-            self._write(self._line(note() if callable(note) else note, rate) + "\n")
+            self._write(self._line(_text(note), rate) + "\n")
 
     def close(self) -> None:
         """End the display (the terminal's line)."""

@@ -105,13 +105,12 @@ class _OneOpenCVThread:
         self._users = 0
         self._saved = None
 
-    def acquire(self) -> bool:
+    def acquire(self) -> None:
         with self._lock:
             if self._users == 0:
                 self._saved = cv2.getNumThreads()
                 cv2.setNumThreads(1)
             self._users += 1
-        return True
 
     def release(self) -> None:
         with self._lock:
@@ -164,7 +163,9 @@ class Prefetcher:
         self._reads = {}           # frame -> future of (input, ms)
         self._next_read = None     # the next frame to read ahead
         self._jobs = {}
-        self._one_cv_thread = threaded and _OPENCV_THREADS.acquire()
+        self._one_cv_thread = bool(threaded)  # released by close()
+        if self._one_cv_thread:
+            _OPENCV_THREADS.acquire()
 
     def _timed_read(self, frame):
         t0 = time.perf_counter()
