@@ -180,3 +180,37 @@ def test_surface_samples_spread_evenly_and_do_not_depend_on_the_global_pose():
           (("even", idx), ("random", rnd))}
     assert nn["even"].min() >= 2.0 and nn["random"].min() <= 1.0
     assert nn["even"].std() < 0.7 * nn["random"].std()   # measured 0.53 against 0.84
+
+
+def test_support_is_the_data_terms_diagonal_and_drops_for_a_segment_no_point_reaches(
+        variant, scenes):
+    from handtrack.fit.frame import build_objective
+    from handtrack.model.hand import JOINT_INDEX
+    from handtrack.model.names import PARAM_INDEX
+
+    m = variant.model
+    a, cloud, samples = scenes["open"]
+    fs = FitSettings(max_iter=15, visibility_passes=1)
+    res = fit_frame(variant, cloud, a, fs, model_samples=samples, viewpoint=(0, 0, 0))
+    # the same numbers from the terms' own Jacobians at the result, E2 counted as at the start
+    obj = build_objective(m, cloud, a, fs, samples, (0, 0, 0))
+    st = m.pose(res.params_full)
+    want = np.zeros(m.n_params)
+    for term, w in zip(obj.terms, obj.weights, strict=True):
+        r, J = term.residuals(m, st, jacobian=True)
+        want += (w / len(term)) * np.sum(J ** 2, axis=0)
+    np.testing.assert_allclose(res.support, want, rtol=1e-6, atol=1e-12)
+    # the thumb's last phalanx out of the cloud (every point within 12 mm of the segment
+    # from its IP to its tip gone), at the true pose: E1's support of the IP goes (E2's
+    # would stay: the model's phalanx is in view, as a hidden one is not)
+    j = m.joints(a)
+    ip_joint, tip = j[JOINT_INDEX["thumb_ip"]], j[JOINT_INDEX["thumb_tip"]]
+    u = np.clip((cloud - ip_joint) @ (tip - ip_joint) / np.sum((tip - ip_joint) ** 2), 0, 1)
+    near = np.linalg.norm(cloud - (ip_joint + u[:, None] * (tip - ip_joint)), axis=1) < 12.0
+    e1 = FitSettings(max_iter=0, K=1.0)
+    whole, hidden = (fit_frame(variant, c, a, e1, viewpoint=(0, 0, 0))
+                     for c in (cloud, cloud[~near]))
+    ratio = hidden.support / whole.support
+    ip, pip = PARAM_INDEX["thumb_ip_flex"], PARAM_INDEX["index_pip_flex"]
+    # measured 1e-4 (what is left: robust tails of points 12 mm off) and 0.91
+    assert ratio[ip] < 1e-3 and ratio[pip] > 0.85, (ratio[ip], ratio[pip])

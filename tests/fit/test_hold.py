@@ -1,10 +1,12 @@
-"""The pose hold (TrackerSettings.hold, off by default) on a thumb the cameras stop seeing.
+"""The pose hold (TrackerSettings.hold, hold_support) on a thumb the cameras stop seeing.
 
 In the capsule hand's ``mixed`` motion (seed 14) the thumb's last phalanx goes
 behind the palm from the stereo rig's view: from frame 27 no reconstructed
 point lies within 10 mm of it. Its IP angle is then free in the fit, which
-drifts it toward the points of other parts. Tracked from the images through
-``handtrack track``'s path, frames 20-36 of the motion.
+drifts it toward the points of other parts; the default settings hold the
+angles whose data support fell (the IP's falls to 1-10 % of what it was).
+Tracked from the images through ``handtrack track``'s path, frames 20-36 of
+the motion.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ from handtrack.io.joints import read_joints
 from handtrack.pipeline import track_sequence
 
 HIDDEN = slice(7, None)  # frames 27-36 of the motion
-HOLD = 0.1
 
 
 @pytest.fixture(scope="module")
@@ -27,20 +28,54 @@ def hidden_thumb(tmp_path_factory):
                           seed=14, first=20)
 
 
-def _tracked_joints(seq, out, hold):
-    track_sequence(seq, out, settings=TrackerSettings(hold=hold), progress=False)
+def _tracked_joints(seq, out, settings):
+    track_sequence(seq, out, settings=settings, progress=False)
     return read_joints(out / "joints.csv")[1]
 
 
 def test_a_hidden_thumb_is_held_where_it_was_seen(hidden_thumb, tmp_path):
     seq, truth = hidden_thumb
     tip = {}
-    for hold in (0.0, HOLD):
-        joints = _tracked_joints(seq, tmp_path / f"hold{hold}", hold)
-        tip[hold] = np.linalg.norm(joints[:, 4] - truth[:, 4], axis=1)[HIDDEN]
-    held = tip[HOLD]
-    # measured: the worst 27.7 mm with the hold (mean 16.4), 36.2 without (mean 25.8);
-    # 18 (13.3) and 40 (24) when the rig demosaiced with anisotropic_hq: where the hidden
-    # IP goes is the coin of the cloud's last points along it
-    assert held.max() <= 30.0, tip
-    assert held.mean() < 0.7 * tip[0.0].mean(), tip
+    for name, settings in (("off", TrackerSettings(hold=0.0)), ("default", TrackerSettings())):
+        joints = _tracked_joints(seq, tmp_path / name, settings)
+        tip[name] = np.linalg.norm(joints[:, 4] - truth[:, 4], axis=1)[HIDDEN]
+    held = tip["default"]
+    # measured: the worst 19.2 mm with the hold (mean 10.7), 36.2 without (mean 25.8);
+    # every angle held (hold_support None): 19.3 (10.6). Where the hidden IP goes is the
+    # coin of the cloud's last points along it
+    assert held.max() <= 22.0, tip
+    assert held.mean() < 0.5 * tip["off"].mean(), tip
+
+
+def test_fast_fingers_are_not_held():
+    """Fingers that close and open by up to 40 degrees a frame around a dropped frame
+    (tests/fit/test_track_command.py's clouds, two of the motions where holding every
+    angle cost most): their angles keep their data support, so the default holds none of
+    them, while holding every angle (the hold's first form) lags them."""
+    from tracking_clouds import SkinnedSurface, smooth_motion
+
+    from handtrack.fit.tracker import Tracker
+    from handtrack.io.hand_file import default_hand
+    from handtrack.model.hand_model import HandModel
+
+    hand = default_hand()
+    model = HandModel.full(hand)
+    surf = SkinnedSurface(model, spacing_mm=2.0)
+    err = {}
+    for name, kw in (("off", dict(hold=0.0)), ("default", {}),
+                     ("every angle", dict(hold_support=None))):
+        e = []
+        for seed in (10, 11):
+            poses = smooth_motion(model, 6, seed=seed)
+            tracker = Tracker(hand, TrackerSettings(max_points=4000, online_size=False, **kw),
+                              viewpoint=(0, 0, 0))
+            for f, a in enumerate(poses):
+                if f == 3:
+                    tracker.step(np.zeros((0, 3)))
+                    continue
+                out = tracker.step(surf.cloud(a, n=4000, seed=f))
+                e.append(np.linalg.norm(out.joints - model.joints(a), axis=1).mean())
+        err[name] = float(np.mean(e))
+    # measured: 1.87 (off), 1.87 (default: the same fits), 3.14 mm (every angle)
+    assert err["default"] <= err["off"] + 0.05, err
+    assert err["every angle"] >= err["off"] + 1.0, err

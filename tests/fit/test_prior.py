@@ -69,3 +69,26 @@ def test_smoothing_lowers_the_jitter_of_a_noisy_track():
         jitter[w] = np.linalg.norm(np.diff((J - truth)[2:], 2, axis=0), axis=2).mean()
     # measured: 3.17 -> 2.55 mm (0.80)
     assert jitter[1.0] < 0.85 * jitter[0.0], jitter
+
+
+def test_hold_weights_scale_each_angles_penalty_and_free_the_zero_ones():
+    model = HandModel.full(default_hand())
+    rng = np.random.default_rng(2)
+    prev = model.zero_pose(translation=(0, 0, 400))
+    prev[6:] = rng.uniform(0.0, 0.6, 20)
+    a = prev.copy()
+    a[6:] += np.where(np.arange(20) % 2, 0.05, -0.3)  # quadratic and Huber departures
+    w = np.linspace(0.0, 1.0, 20)
+    held = PoseHold(prev, sigma_rad=0.1, huber=1.0, weights=w)
+    plain = PoseHold(prev, sigma_rad=0.1, huber=1.0)
+    r, J = held.residuals(model, a)
+    r0, _ = plain.residuals(model, a)
+    np.testing.assert_allclose(r ** 2, w * r0 ** 2, rtol=1e-12)  # each penalty times its weight
+    assert r[0] == 0.0 and not J[0].any()                        # weight 0: the angle is free
+    assert_term_jacobian(held, model, a, eps=1e-6, atol=1e-6)
+    for bad in (np.ones(19), np.full(20, 1.5), np.full(20, -0.1)):
+        try:
+            PoseHold(prev, weights=bad)
+        except ValueError:
+            continue
+        raise AssertionError(f"weights {bad[:2]}... accepted")

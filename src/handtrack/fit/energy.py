@@ -473,12 +473,14 @@ class Objective:
     def _scale(self, w, n):
         return math.sqrt(w / n) if self.normalise else math.sqrt(w)
 
-    def normal_equations(self, model, params):
+    def normal_equations(self, model, params, term_diags: dict | None = None):
         """Stacked scaled residuals (m,) and the normal equations ``J^T J`` (P, P), ``J^T r`` (P,).
 
         The same numbers as forming :meth:`residuals`' Jacobian and
         multiplying; terms with their own ``normal_equations`` skip the
-        Jacobian.
+        Jacobian. ``term_diags``, a dict, when given receives each term's
+        (weighted) diagonal of ``J^T J``, (P,), under its ``name``: how much
+        that term's data say of each parameter.
         """
         st = model.pose(params)
         P = model.n_params
@@ -491,14 +493,15 @@ class Objective:
             s = self._scale(w, len(term))
             if hasattr(term, "normal_equations"):
                 r, Ht, bt = term.normal_equations(model, st, s)
-                H += Ht
-                b += bt
             else:
                 r, J = term.residuals(model, st, jacobian=True)
                 r = r * s
                 J = J * s
-                H += J.T @ J
-                b += J.T @ r
+                Ht, bt = J.T @ J, J.T @ r
+            H += Ht
+            b += bt
+            if term_diags is not None:
+                term_diags[term.name] = term_diags.get(term.name, 0.0) + np.diag(Ht)
             rs.append(r)
         r = np.concatenate(rs) if len(rs) > 1 else (rs[0] if rs else np.zeros(0))
         return r, H, b

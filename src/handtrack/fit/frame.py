@@ -221,6 +221,13 @@ class FrameResult:
         Energy evaluations.
     n_model_points : int
         Model points counted in E2 (after visibility).
+    support : ndarray, shape (P,), or None
+        How much the data (E1 and E2, weighted as in the fit) say of each full
+        parameter at the result: the diagonal of their ``J^T J``, from the
+        fit's last accepted evaluation (no extra evaluation). An angle whose
+        segment no point reaches (a thumb tip hidden behind the palm) has a
+        support near 0; :class:`handtrack.fit.tracker.Tracker` holds such
+        angles (``TrackerSettings.hold``).
     """
 
     params_full: np.ndarray
@@ -233,6 +240,7 @@ class FrameResult:
     status: str
     n_eval: int = 0
     n_model_points: int = 0
+    support: np.ndarray | None = None
 
 
 def wrap_rotvec(r) -> np.ndarray:
@@ -443,9 +451,18 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         return x
 
     cache = {}
+    # the data terms' diagonal at the lowest cost evaluated in this LM pass: LM accepts only
+    # steps that lower the cost, so that is its result's (reset with each visibility pass)
+    support = {"cost": np.inf, "diag": None}
 
     def evaluate(x):
-        r, H, g = obj.normal_equations(model, x if identity else variant.to_full(x))
+        diags = {}
+        r, H, g = obj.normal_equations(model, x if identity else variant.to_full(x), diags)
+        c = float(r @ r)
+        if c < support["cost"]:
+            d = diags.get("e1", 0.0) + diags.get("e2", 0.0)
+            if np.all(np.isfinite(d)):
+                support["cost"], support["diag"] = c, d
         return (r, H, g) if identity else (r, A.T @ H @ A, A.T @ g)
 
     def fun(x):
@@ -504,6 +521,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
             mask = new
             e2.set_mask(mask)
             cache.clear()
+            support["cost"] = np.inf
         # the cache only lets the full stage reuse the rigid stage's last evaluation
         res = levenberg_marquardt(fun if s.rigid_iter > 0 else evaluate, x0, project=project,
                                   max_iter=s.max_iter, ftol=s.ftol, xtol=s.xtol,
@@ -518,4 +536,5 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         e2=en.get("e2", float("nan")), iterations=n_iter,
         time_ms=(time.perf_counter() - t0) * 1e3, status=res.status, n_eval=n_eval,
         n_model_points=len(e2) if e2 is not None else 0,
+        support=None if np.isscalar(support["diag"]) else support["diag"],
     )

@@ -97,11 +97,15 @@ class PoseHold:
     huber : float
         Departure (in ``sigma_rad``) beyond which the penalty grows linearly
         instead of quadratically; ``inf``: quadratic everywhere.
+    weights : array_like, shape (P - 6,), optional
+        Each angle's share of the hold, in [0, 1] (its penalty times the
+        weight; 0: that angle is free). None: every angle is held.
     """
 
     name = "hold"
 
-    def __init__(self, previous, sigma_rad: float = SIGMA_ANGLE_RAD, huber: float = HOLD_HUBER):
+    def __init__(self, previous, sigma_rad: float = SIGMA_ANGLE_RAD, huber: float = HOLD_HUBER,
+                 weights=None):
         self.previous = np.asarray(previous, dtype=np.float64).reshape(-1)
         if not sigma_rad > 0:
             raise ValueError("sigma_rad must be positive")
@@ -109,6 +113,14 @@ class PoseHold:
             raise ValueError("huber must be positive")
         self.sigma = float(sigma_rad)
         self.huber = float(huber)
+        self.root_weights = None
+        if weights is not None:
+            w = np.asarray(weights, dtype=np.float64).reshape(-1)
+            if w.shape[0] != len(self):
+                raise ValueError(f"weights: {w.shape[0]} for {len(self)} angles")
+            if not np.all((w >= 0) & (w <= 1)):
+                raise ValueError("weights must lie in [0, 1]")
+            self.root_weights = np.sqrt(w)
 
     def __len__(self) -> int:
         return max(self.previous.shape[0] - 6, 0)
@@ -125,6 +137,9 @@ class PoseHold:
         if big.any():
             r[big] = np.sign(u[big]) * np.sqrt(2.0 * c * np.abs(u[big]) - c * c)
             slope[big] = c / np.abs(r[big])
+        if self.root_weights is not None:
+            r *= self.root_weights
+            slope *= self.root_weights
         if not jacobian:
             return r, None
         J = np.zeros((len(r), len(a)))

@@ -97,26 +97,33 @@ class TrackerSettings:
         pulling each frame's pose toward its prediction, beside E1 and E2
         (0: none).
     hold : float
-        Weight of :class:`handtrack.fit.prior.PoseHold`, keeping each joint
-        angle near its value in the last frame when that frame's fit was
-        confident (at or above the escape's threshold; a Huber pull, bounded
-        beyond 0.1 rad; a held fit that comes out below that threshold is
-        redone without it): an angle the data do not determine, like the IP
-        of a thumb whose last phalanx is hidden behind the palm, stays where
-        it was seen instead of drifting toward nearby points of other fingers
-        (0: none, the default). Measured at 0.1 against 0: the thumb tip of a
-        stereo sequence that hides it for 10 frames (``mixed``, seed 14,
-        frames 20-36) 40 -> 18 mm at its worst; bench_recovery's stereo cases
-        all back within 20 mm from the first frame (9 of 10 by the 5th
-        without); the 8-sequence stereo harness 3.31 -> 3.32 mm,
-        bench_pipeline's sequences 3.48 -> 3.37 (2 cameras) and 3.21 -> 3.26
-        (3 cameras), the depth harness 2.55 -> 2.54; but 6-frame clouds whose
-        fingers close and open by up to 40 degrees a frame, with a dropped
-        frame (12 motions, tests/fit/test_track_command.py's kind) 2.66 ->
-        2.94 mm, 7 -> 10 frames over 5 mm: it is off until it tells a hidden
-        angle from a fast one. A quadratic hold measured lower means on
-        stereo (3.12 mm) but lagged fast fingers (an opening index 33 mm
-        behind).
+        Weight of :class:`handtrack.fit.prior.PoseHold`, keeping a joint angle
+        near its value in the last frame when that frame's fit was confident
+        (at or above the escape's threshold; a Huber pull, bounded beyond 0.1
+        rad; a held fit that comes out below that threshold is redone without
+        it), for the angles the data stopped seeing (``hold_support``): an
+        angle the data do not determine, like the IP of a thumb whose last
+        phalanx is hidden behind the palm, stays where it was seen instead of
+        drifting toward nearby points of other fingers (0: no hold).
+    hold_support : (float, float) or None
+        Which angles are held: the flexion angles whose data support in the
+        last frame (:attr:`handtrack.fit.frame.FrameResult.support`, the
+        diagonal of E1 and E2's normal equations) fell below a share of the
+        most they had in recent frames (forgetting by :data:`SUPPORT_DECAY` a
+        frame, kept across a loss of the hand): held fully below the first
+        ratio, not at all above the second, in proportion between. None: every
+        angle is held (the hold's first form). The abductions are left free:
+        their support falls whenever the fingers flex, and holding them after
+        a re-initialisation kept a finger-shifted pose 70 mm off in a fast
+        motion. Measured, 0.1 with (0.2, 0.5) against no hold: the stereo thumb
+        of ``mixed`` (seed 14) hidden for 10 frames 36 -> 19 mm at its worst
+        (mean 25.8 -> 10.7; every angle held: 19.3, 10.6); 12 fast 6-frame
+        cloud motions (fingers up to 40 degrees a frame, a dropped frame;
+        tests/fit/test_track_command.py's kind) 2.308 -> 2.313 mm without
+        online sizing, 2.664 -> 2.664 with it, where holding every angle made
+        them 2.459 and 2.938 (a fast finger keeps its support: where an angle
+        moved more than 0.15 rad, its ratio in the frame before was at least
+        0.22; the hidden IP's falls to 0.01-0.1).
     recheck_above : float or None
         When the fit from the constant-velocity prediction ends with an
         energy above this many times the median energy of the last frames,
@@ -234,7 +241,8 @@ class TrackerSettings:
     max_points: int = 10000
     predict: bool = True
     smoothing: float = 0.0
-    hold: float = 0.0
+    hold: float = 0.1
+    hold_support: tuple | None = (0.2, 0.5)
     recheck_above: float | None = 1.6
     escape: bool = True
     escape_below: float = 0.9
@@ -319,6 +327,15 @@ class FrameOutput:
 #: Cloud points whose distance to the model gives the confidence's inlier fraction
 #: (all of them before: 10,000 on a stereo frame, 1.4 ms of the loop thread).
 CONFIDENCE_POINTS = 3000
+
+#: Per frame, the factor by which each angle's reference data support (the most
+#: of the recent frames', ``TrackerSettings.hold_support``) forgets: 0.95, a
+#: reference about 20 frames long. A thumb tip hidden behind the palm keeps
+#: 1-5 % of its support 10 frames on.
+SUPPORT_DECAY = 0.95
+
+#: The flexion angles, the only ones the hold holds (``hold_support``).
+_FLEXION = np.array(["flex" in n for n in PARAM_NAMES])
 
 #: How many surfaces (one per model and joint angles) a tracker keeps
 #: (:meth:`Tracker._surface`).
@@ -410,6 +427,8 @@ class Tracker:
         self._recent_energy = []      # energies of the last tracked frames
         self._init_points = np.zeros((0, 3))  # the hand the last initialisation found
         self._kept = None             # points the d_max filter kept in the last frame
+        self._support_ref = None      # each angle's recent most data support (hold_support)
+        self._support_ratio = None    # the last frame's support over that
 
     def _build(self, hand):
         """The models of ``hand``."""
@@ -552,6 +571,31 @@ class Tracker:
         return fit_frame(variant, points, start, fs, model_samples=samples,
                          viewpoint=self.views, extra_terms=extra_terms,
                          frustum=self.frustum)
+
+    def _hold_weights(self):
+        """Each angle's share of the hold (``hold_support``), from the last frame's data
+        support over its recent most; None: every angle (``hold_support`` None)."""
+        band = self.settings.hold_support
+        if band is None:
+            return None
+        if self._support_ratio is None:
+            return np.zeros(self.variant.model.n_params - 6)
+        full, free = band
+        w = np.clip((free - self._support_ratio[6:]) / (free - full), 0.0, 1.0)
+        return np.where(_FLEXION[6:len(w) + 6], w, 0.0)
+
+    def _note_support(self, support) -> None:
+        """Keep the kept fit's data support per parameter (:attr:`FrameResult.support`)
+        and its ratio to a slowly forgetting maximum of the fitted frames' (kept across a
+        loss of the hand: a thumb hidden when the hand comes back is measured against
+        how it was seen before)."""
+        if support is None or len(support) != self.variant.model.n_params:
+            self._support_ratio = None
+            return
+        ref = self._support_ref
+        ref = support.copy() if ref is None else np.maximum(ref * SUPPORT_DECAY, support)
+        self._support_ref = ref
+        self._support_ratio = support / np.maximum(ref, 1e-12)
 
     def _fit_from(self, P, start, status, prior):
         """A frame's first fit, from ``start`` with the ``prior`` terms; when it ends far
@@ -756,7 +800,9 @@ class Tracker:
         # escape has yet to leave, nor a pose start_from gave a fresh tracker
         held = s.hold > 0 and status == "tracked" and bool(self._recent) and \
             self._recent[-1] >= self._escape_threshold()
-        prior = (*smooth, (PoseHold(self._prev), s.hold)) if held else smooth
+        weights = self._hold_weights() if held else None
+        held = held and (weights is None or bool(np.any(weights > 0)))
+        prior = (*smooth, (PoseHold(self._prev, weights=weights), s.hold)) if held else smooth
         res, it = self._fit_from(P, start, status, prior)
         n_iter += it
         conf = self.confidence(model, res.params_full, P, self._samples)
@@ -804,7 +850,7 @@ class Tracker:
                 self._samples = self._surface(model, params)
                 res = replace(res, params_full=params,
                               params_free=self.variant.from_full(params), energy=energy,
-                              e1=float("nan"), e2=float("nan"))
+                              e1=float("nan"), e2=float("nan"), support=None)
                 conf, status = c2, "reinit"
         if self.recovery is not None:
             if status in ("init", "reinit"):
@@ -821,6 +867,7 @@ class Tracker:
             model = self.variant.model
             conf = self.confidence(model, params, P, self._samples)
             status = "sized"
+        self._note_support(None if status in ("lost", "sized") else res.support)
         # after a jump (re-initialised, or the hand re-sized) there is no velocity
         restarted = status in ("reinit", "sized")
         self._prev2, self._prev = (None if restarted else self._prev), res.params_full
