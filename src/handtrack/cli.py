@@ -403,7 +403,7 @@ def reconstruct(seq, out, stereo, depth):
 # The tracker's defaults (TrackerSettings and its FitSettings), shown by --help;
 # tests/test_cli_options.py checks that they are the tracker's.
 _K_DEFAULT, _MAX_ITER_DEFAULT, _ROBUST_DEFAULT = 0.8, 10, True
-_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT, _HOLD_DEFAULT = 100.0, 10000, 0.1
+_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT, _HOLD_DEFAULT = 100.0, 10000, 0.0
 
 
 _TRACKER_OPTIONS = [
@@ -451,7 +451,7 @@ _TRACKER_OPTIONS = [
                  show_default=True,
                  help="Weight of the prior keeping a finger's flexion near its last frame's "
                  "value where the data stopped seeing it (a thumb hidden behind the palm): "
-                 "it stays where it was seen (0: off)."),
+                 "it stays where it was seen (0: off; 0.1 held a hidden thumb)."),
 ]
 
 

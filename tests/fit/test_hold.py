@@ -3,8 +3,8 @@
 In the capsule hand's ``mixed`` motion (seed 14) the thumb's last phalanx goes
 behind the palm from the stereo rig's view: from frame 27 no reconstructed
 point lies within 10 mm of it. Its IP angle is then free in the fit, which
-drifts it toward the points of other parts; the default settings hold the
-angles whose data support fell (the IP's falls to 1-10 % of what it was).
+drifts it toward the points of other parts; the hold (on with
+``hold=0.1``) keeps the flexions whose data support fell (the IP's falls to 1-10 % of what it was).
 Tracked from the images through ``handtrack track``'s path, frames 20-36 of
 the motion.
 """
@@ -20,6 +20,7 @@ from handtrack.io.joints import read_joints
 from handtrack.pipeline import track_sequence
 
 HIDDEN = slice(7, None)  # frames 27-36 of the motion
+HOLD = 0.1
 
 
 @pytest.fixture(scope="module")
@@ -36,10 +37,11 @@ def _tracked_joints(seq, out, settings):
 def test_a_hidden_thumb_is_held_where_it_was_seen(hidden_thumb, tmp_path):
     seq, truth = hidden_thumb
     tip = {}
-    for name, settings in (("off", TrackerSettings(hold=0.0)), ("default", TrackerSettings())):
+    for name, settings in (("off", TrackerSettings(hold=0.0)),
+                           ("held", TrackerSettings(hold=HOLD))):
         joints = _tracked_joints(seq, tmp_path / name, settings)
         tip[name] = np.linalg.norm(joints[:, 4] - truth[:, 4], axis=1)[HIDDEN]
-    held = tip["default"]
+    held = tip["held"]
     # measured: the worst 19.2 mm with the hold (mean 10.7), 36.2 without (mean 25.8);
     # every angle held (hold_support None): 19.3 (10.6). Where the hidden IP goes is the
     # coin of the cloud's last points along it
@@ -50,7 +52,7 @@ def test_a_hidden_thumb_is_held_where_it_was_seen(hidden_thumb, tmp_path):
 def test_fast_fingers_are_not_held():
     """Fingers that close and open by up to 40 degrees a frame around a dropped frame
     (tests/fit/test_track_command.py's clouds, two of the motions where holding every
-    angle cost most): their angles keep their data support, so the default holds none of
+    angle cost most): their angles keep their data support, so the hold holds none of
     them, while holding every angle (the hold's first form) lags them."""
     from tracking_clouds import SkinnedSurface, smooth_motion
 
@@ -62,8 +64,8 @@ def test_fast_fingers_are_not_held():
     model = HandModel.full(hand)
     surf = SkinnedSurface(model, spacing_mm=2.0)
     err = {}
-    for name, kw in (("off", dict(hold=0.0)), ("default", {}),
-                     ("every angle", dict(hold_support=None))):
+    for name, kw in (("off", dict(hold=0.0)), ("held", dict(hold=HOLD)),
+                     ("every angle", dict(hold=HOLD, hold_support=None))):
         e = []
         for seed in (10, 11):
             poses = smooth_motion(model, 6, seed=seed)
@@ -76,6 +78,6 @@ def test_fast_fingers_are_not_held():
                 out = tracker.step(surf.cloud(a, n=4000, seed=f))
                 e.append(np.linalg.norm(out.joints - model.joints(a), axis=1).mean())
         err[name] = float(np.mean(e))
-    # measured: 1.87 (off), 1.87 (default: the same fits), 3.14 mm (every angle)
-    assert err["default"] <= err["off"] + 0.05, err
+    # measured: 1.87 (off), 1.87 (held: the same fits), 3.14 mm (every angle)
+    assert err["held"] <= err["off"] + 0.05, err
     assert err["every angle"] >= err["off"] + 1.0, err

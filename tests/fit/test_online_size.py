@@ -122,11 +122,9 @@ def test_a_wider_palm_is_sized_in_its_proportions(tmp_path):
     # index-little MCP width 4.8 % wide; the mean joint error 3.7 mm against 3.2 with the
     # true hand.yaml (refinements from 4 frames: bones 1.1-1.3 %, width 1.156, 4.2 against
     # 3.0; from 8: the width 5.4 % wide): most of these 14 frames are tracked before the
-    # last refinement (at the 12th confident frame). The palm's width scale times the
-    # overall scale: 1.2681 for 1.2075 with the hold on by default (5.02 %), just under
-    # 5 % before it (the bar was 5 %)
+    # last refinement (at the 12th confident frame)
     assert summary["hand_scale"] * summary["palm_scales"]["width"] == pytest.approx(
-        1.05 * 1.15, rel=0.06)
+        1.05 * 1.15, rel=0.05)
     assert err["sized"] <= err["true"] + 2.0, err
 
 

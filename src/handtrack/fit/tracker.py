@@ -104,7 +104,11 @@ class TrackerSettings:
         it), for the angles the data stopped seeing (``hold_support``): an
         angle the data do not determine, like the IP of a thumb whose last
         phalanx is hidden behind the palm, stays where it was seen instead of
-        drifting toward nearby points of other fingers (0: no hold).
+        drifting toward nearby points of other fingers (0: no hold, the
+        default). Off by default: at 0.1 the pronated hand's ``count_thumb``
+        from stereo (bench_thumb.py) had every joint within 20 mm in 87 % of
+        its frames against 98 % (all joints 5.6 mm against 5.2), though its
+        depth clouds and the other five stereo motions were as good or better.
     hold_support : (float, float) or None
         Which angles are held: the flexion angles whose data support in the
         last frame (:attr:`handtrack.fit.frame.FrameResult.support`, the
@@ -241,7 +245,7 @@ class TrackerSettings:
     max_points: int = 10000
     predict: bool = True
     smoothing: float = 0.0
-    hold: float = 0.1
+    hold: float = 0.0
     hold_support: tuple | None = (0.2, 0.5)
     recheck_above: float | None = 1.6
     escape: bool = True
