@@ -81,3 +81,12 @@ def test_fast_fingers_are_not_held():
     # measured: 1.87 (off), 1.87 (held: the same fits), 3.14 mm (every angle)
     assert err["held"] <= err["off"] + 0.05, err
     assert err["every angle"] >= err["off"] + 1.0, err
+
+
+@pytest.mark.parametrize("band", [(0.5, 0.2), (0.3, 0.3), (-0.1, 0.5), (0.2,)])
+def test_a_bad_support_band_is_refused(band):
+    from handtrack.fit.tracker import Tracker
+    from handtrack.io.hand_file import default_hand
+
+    with pytest.raises(ValueError, match="hold_support"):
+        Tracker(default_hand(), TrackerSettings(hold=HOLD, hold_support=band))

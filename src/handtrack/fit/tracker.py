@@ -338,9 +338,6 @@ CONFIDENCE_POINTS = 3000
 #: 1-5 % of its support 10 frames on.
 SUPPORT_DECAY = 0.95
 
-#: The flexion angles, the only ones the hold holds (``hold_support``).
-_FLEXION = np.array(["flex" in n for n in PARAM_NAMES])
-
 #: How many surfaces (one per model and joint angles) a tracker keeps
 #: (:meth:`Tracker._surface`).
 SURFACE_MEMO = 8
@@ -431,6 +428,9 @@ class Tracker:
         self._recent_energy = []      # energies of the last tracked frames
         self._init_points = np.zeros((0, 3))  # the hand the last initialisation found
         self._kept = None             # points the d_max filter kept in the last frame
+        band = self.settings.hold_support
+        if band is not None and not (len(band) == 2 and 0.0 <= band[0] < band[1]):
+            raise ValueError(f"hold_support must be two ratios 0 <= full < free, not {band}")
         self._support_ref = None      # each angle's recent most data support (hold_support)
         self._support_ratio = None    # the last frame's support over that
 
@@ -586,7 +586,8 @@ class Tracker:
             return np.zeros(self.variant.model.n_params - 6)
         full, free = band
         w = np.clip((free - self._support_ratio[6:]) / (free - full), 0.0, 1.0)
-        return np.where(_FLEXION[6:len(w) + 6], w, 0.0)
+        flexion = np.array(["flex" in n for n in self.variant.model.param_names[6:]])
+        return np.where(flexion, w, 0.0)
 
     def _note_support(self, support) -> None:
         """Keep the kept fit's data support per parameter (:attr:`FrameResult.support`)
