@@ -327,8 +327,9 @@ def skin(images, masks, out, scale, bayer):
                                  "mosaic (one channel)", ip)
             if img.dtype == np.uint16:
                 img = (img >> 8).astype(np.uint8)
-            img = cv2.cvtColor(demosaic(img, bayer.upper(), RIG_SGBM_DEMOSAIC),
-                               cv2.COLOR_RGB2BGR)
+            rgb = demosaic(img, bayer.upper(), RIG_SGBM_DEMOSAIC)
+        else:
+            rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         m = _imread(mp, cv2.IMREAD_GRAYSCALE)
         if m is None:
             raise InputError("cannot read this mask", mp)
@@ -337,7 +338,7 @@ def skin(images, masks, out, scale, bayer):
                              f"{img.shape[1]}x{img.shape[0]}", mp)
         if not np.any(m):
             raise InputError("mask has no skin pixel", mp)
-        imgs.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+        imgs.append(rgb)
         msks.append(m > 0)
     ellipse = learn_skin(imgs, msks, scale=scale)
     write_skin(ellipse, out)

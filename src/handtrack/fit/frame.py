@@ -461,7 +461,7 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         c = float(r @ r)
         if c < support["cost"]:
             d = diags.get("e1", 0.0) + diags.get("e2", 0.0)
-            if np.all(np.isfinite(d)):
+            if np.ndim(d) and np.all(np.isfinite(d)):  # a scalar 0: no data term counted
                 support["cost"], support["diag"] = c, d
         return (r, H, g) if identity else (r, A.T @ H @ A, A.T @ g)
 
@@ -536,5 +536,5 @@ def fit_frame(variant, points, init_full_params, settings: FitSettings | None = 
         e2=en.get("e2", float("nan")), iterations=n_iter,
         time_ms=(time.perf_counter() - t0) * 1e3, status=res.status, n_eval=n_eval,
         n_model_points=len(e2) if e2 is not None else 0,
-        support=None if np.isscalar(support["diag"]) else support["diag"],
+        support=support["diag"],
     )

@@ -594,7 +594,7 @@ class Tracker:
         and its ratio to a slowly forgetting maximum of the fitted frames' (kept across a
         loss of the hand: a thumb hidden when the hand comes back is measured against
         how it was seen before)."""
-        if support is None or len(support) != self.variant.model.n_params:
+        if support is None:
             self._support_ratio = None
             return
         ref = self._support_ref
