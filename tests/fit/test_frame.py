@@ -213,4 +213,4 @@ def test_support_is_the_data_terms_diagonal_and_drops_for_a_segment_no_point_rea
     ratio = hidden.support / whole.support
     ip, pip = PARAM_INDEX["thumb_ip_flex"], PARAM_INDEX["index_pip_flex"]
     # measured 1e-4 (what is left: robust tails of points 12 mm off) and 0.91
-    assert ratio[ip] < 1e-3 and ratio[pip] > 0.85, (ratio[ip], ratio[pip])
+    assert ratio[ip] < 2e-4 and ratio[pip] > 0.85, (ratio[ip], ratio[pip])
