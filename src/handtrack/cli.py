@@ -404,7 +404,7 @@ def reconstruct(seq, out, stereo, depth):
 # The tracker's defaults (TrackerSettings and its FitSettings), shown by --help;
 # tests/test_cli_options.py checks that they are the tracker's.
 _K_DEFAULT, _MAX_ITER_DEFAULT, _ROBUST_DEFAULT = 0.8, 10, True
-_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT, _HOLD_DEFAULT = 100.0, 10000, 0.0
+_D_MAX_DEFAULT, _MAX_POINTS_DEFAULT, _HOLD_DEFAULT = 100.0, 10000, 0.1
 
 
 _TRACKER_OPTIONS = [
@@ -450,9 +450,9 @@ _TRACKER_OPTIONS = [
                  "0.5 smooths noisy stereo tracks)."),
     click.option("--hold", type=click.FloatRange(min=0.0), default=_HOLD_DEFAULT,
                  show_default=True,
-                 help="Weight of the prior keeping a finger's flexion near its last frame's "
-                 "value where the data stopped seeing it (a thumb hidden behind the palm): "
-                 "it stays where it was seen (0: off; 0.1 held a hidden thumb)."),
+                 help="Weight of the prior keeping the thumb's flexions near their last "
+                 "frame's values where the data stopped seeing them (a thumb hidden behind "
+                 "the palm stays where it was seen; 0: off)."),
 ]
 
 
@@ -675,8 +675,8 @@ def view(out, seq, gif, png, every, camera, surface, spacing, max_points, no_htm
 @click.option("--smoothing", type=float, default=0.0, show_default=True,
               help="Weight of the temporal prior toward each frame's predicted pose.")
 @click.option("--hold", type=click.FloatRange(min=0.0), default=_HOLD_DEFAULT, show_default=True,
-              help="Weight of the prior keeping a finger's flexion near its last frame's "
-                   "value where the data stopped seeing it (0: off).")
+              help="Weight of the prior keeping the thumb's flexions near their last "
+                   "frame's values where the data stopped seeing them (0: off).")
 @click.option("--every-frame", is_flag=True,
               help="Recordings (video files, depth folders and recordings): track every "
                    "frame, none dropped, instead of their frames as they come at their rate.")

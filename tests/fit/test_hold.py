@@ -1,10 +1,12 @@
-"""The pose hold (TrackerSettings.hold, hold_support) on a thumb the cameras stop seeing.
+"""The pose hold (TrackerSettings.hold, hold_support, hold_digits) on a thumb the cameras
+stop seeing.
 
 In the capsule hand's ``mixed`` motion (seed 14) the thumb's last phalanx goes
 behind the palm from the stereo rig's view: from frame 27 no reconstructed
 point lies within 10 mm of it. Its IP angle is then free in the fit, which
-drifts it toward the points of other parts; the hold (on with
-``hold=0.1``) keeps the flexions whose data support fell (the IP's falls to 1-10 % of what it was).
+drifts it toward the points of other parts; the hold (on by default, 0.1, the
+thumb's angles) keeps the flexions whose data support fell (the IP's falls to 1-10 %
+of what it was).
 Tracked from the images through ``handtrack track``'s path, frames 20-36 of
 the motion.
 """
@@ -38,22 +40,26 @@ def test_a_hidden_thumb_is_held_where_it_was_seen(hidden_thumb, tmp_path):
     seq, truth = hidden_thumb
     tip = {}
     for name, settings in (("off", TrackerSettings(hold=0.0)),
-                           ("held", TrackerSettings(hold=HOLD))):
+                           ("held", TrackerSettings()),
+                           ("every digit", TrackerSettings(hold_digits=None))):
         joints = _tracked_joints(seq, tmp_path / name, settings)
         tip[name] = np.linalg.norm(joints[:, 4] - truth[:, 4], axis=1)[HIDDEN]
-    held = tip["held"]
-    # measured: the worst 19.2 mm with the hold (mean 10.7), 36.2 without (mean 25.8);
-    # every angle held (hold_support None): 19.3 (10.6). Where the hidden IP goes is the
-    # coin of the cloud's last points along it
-    assert held.max() <= 22.0, tip
-    assert held.mean() < 0.5 * tip["off"].mean(), tip
+    # measured: the worst 20.4 mm with the default hold (mean 14.0), 36.2 without
+    # (mean 25.8); every digit's flexions held 19.2 (10.7), every angle (hold_support
+    # None) 19.3 (10.6). Where the hidden IP goes is the coin of the cloud's last
+    # points along it
+    assert TrackerSettings().hold == HOLD
+    for name in ("held", "every digit"):
+        assert tip[name].max() <= 23.0, tip
+        assert tip[name].mean() < 0.6 * tip["off"].mean(), tip
 
 
 def test_fast_fingers_are_not_held():
     """Fingers that close and open by up to 40 degrees a frame around a dropped frame
     (tests/fit/test_track_command.py's clouds, two of the motions where holding every
     angle cost most): their angles keep their data support, so the hold holds none of
-    them, while holding every angle (the hold's first form) lags them."""
+    them, even with every digit's flexions holdable (``hold_digits=None``), while holding
+every angle (the hold's first form) lags them."""
     from tracking_clouds import SkinnedSurface, smooth_motion
 
     from handtrack.fit.tracker import Tracker
@@ -64,8 +70,8 @@ def test_fast_fingers_are_not_held():
     model = HandModel.full(hand)
     surf = SkinnedSurface(model, spacing_mm=2.0)
     err = {}
-    for name, kw in (("off", dict(hold=0.0)), ("held", dict(hold=HOLD)),
-                     ("every angle", dict(hold=HOLD, hold_support=None))):
+    for name, kw in (("off", dict(hold=0.0)), ("every digit", dict(hold_digits=None)),
+                     ("every angle", dict(hold_support=None))):
         e = []
         for seed in (10, 11):
             poses = smooth_motion(model, 6, seed=seed)
@@ -78,8 +84,9 @@ def test_fast_fingers_are_not_held():
                 out = tracker.step(surf.cloud(a, n=4000, seed=f))
                 e.append(np.linalg.norm(out.joints - model.joints(a), axis=1).mean())
         err[name] = float(np.mean(e))
-    # measured: 1.87 (off), 1.87 (held: the same fits), 3.14 mm (every angle)
-    assert err["held"] <= err["off"] + 0.05, err
+    # measured: 1.87 (off), 1.87 (every digit's flexions: the same fits), 3.14 mm
+    # (every angle)
+    assert err["every digit"] <= err["off"] + 0.05, err
     assert err["every angle"] >= err["off"] + 1.0, err
 
 
@@ -90,3 +97,35 @@ def test_a_bad_support_band_is_refused(band):
 
     with pytest.raises(ValueError, match="hold_support"):
         Tracker(default_hand(), TrackerSettings(hold=HOLD, hold_support=band))
+
+
+def test_only_the_named_digits_flexions_are_held():
+    """With every angle's support fallen to nothing, the default holds the thumb's
+    three flexions fully and nothing else; ``hold_digits=None`` every flexion, no
+    abduction."""
+    from handtrack.fit.tracker import Tracker
+    from handtrack.io.hand_file import default_hand
+
+    for digits, expect in ((("thumb",), {"thumb_cmc_flex", "thumb_mcp_flex", "thumb_ip_flex"}),
+                           (("index", "little"), {f"{f}_{j}_flex" for f in ("index", "little")
+                                                  for j in ("mcp", "pip", "dip")}),
+                           (None, None)):
+        tracker = Tracker(default_hand(), TrackerSettings(hold_digits=digits))
+        names = tracker.variant.model.param_names
+        tracker._support_ratio = np.zeros(len(names))
+        w = tracker._hold_weights()
+        held = {n for n, x in zip(names[6:], w, strict=True) if x > 0}
+        if expect is None:
+            expect = {n for n in names[6:] if "flex" in n}
+            assert len(expect) == 15 and not any("abd" in n for n in held)
+        assert held == expect
+        assert np.all(w[w > 0] == 1.0)
+
+
+@pytest.mark.parametrize("digits", ["thumb", ("wrist",), ("thumb", "toe"), 3])
+def test_bad_hold_digits_are_refused(digits):
+    from handtrack.fit.tracker import Tracker
+    from handtrack.io.hand_file import default_hand
+
+    with pytest.raises(ValueError, match="hold_digits"):
+        Tracker(default_hand(), TrackerSettings(hold_digits=digits))

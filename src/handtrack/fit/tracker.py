@@ -49,7 +49,7 @@ from handtrack.fit.prior import PoseHold, TemporalPrior
 from handtrack.fit.recovery import Recovery, recovery_candidates
 from handtrack.model.hand import JOINT_INDEX, HandMeasurements
 from handtrack.model.hand_model import HandModel
-from handtrack.model.names import PARAM_NAMES
+from handtrack.model.names import FINGERS, PARAM_NAMES
 from handtrack.model.variants import glove_to_full, make_variant, single_to_full
 
 
@@ -101,33 +101,47 @@ class TrackerSettings:
         near its value in the last frame when that frame's fit was confident
         (at or above the escape's threshold; a Huber pull, bounded beyond 0.1
         rad; a held fit that comes out below that threshold is redone without
-        it), for the angles the data stopped seeing (``hold_support``): an
-        angle the data do not determine, like the IP of a thumb whose last
-        phalanx is hidden behind the palm, stays where it was seen instead of
-        drifting toward nearby points of other fingers (0: no hold, the
-        default). Off by default: at 0.1 the pronated hand's ``count_thumb``
-        from stereo (bench_thumb.py) had every joint within 20 mm in 87 % of
-        its frames against 98 % (all joints 5.6 mm against 5.2), though its
-        depth clouds and the other five stereo motions were as good or better.
+        it), for the angles the data stopped seeing (``hold_support``,
+        ``hold_digits``): an angle the data do not determine, like the IP of a
+        thumb whose last phalanx is hidden behind the palm, stays where it was
+        seen instead of drifting toward nearby points of other fingers (0: no
+        hold). Measured, 0.1 (the default) against 0: the stereo thumb of
+        ``mixed`` (seed 14) hidden for 10 frames 36 -> 20 mm at its worst (mean
+        25.8 -> 14.0), that sequence's tracking (bench_recovery's no-gap column)
+        within 20 mm from every frame instead of 7 frames off; bench_thumb's
+        closed hands the same within 0.3 mm but the ``pronated`` hand's
+        ``count_thumb`` from stereo, 95 % of frames within 20 mm against 98 %
+        (all joints 5.4 against 5.2 mm: the thumb's path over the fingers moves
+        them); the stereo and depth harnesses 3.20 / 3.21 and 2.556 / 2.553 mm.
     hold_support : (float, float) or None
-        Which angles are held: the flexion angles whose data support in the
-        last frame (:attr:`handtrack.fit.frame.FrameResult.support`, the
-        diagonal of E1 and E2's normal equations) fell below a share of the
-        most they had in recent frames (forgetting by :data:`SUPPORT_DECAY` a
-        frame, kept across a loss of the hand): held fully below the first
-        ratio, not at all above the second, in proportion between. None: every
-        angle is held (the hold's first form). The abductions are left free:
-        their support falls whenever the fingers flex, and holding them after
-        a re-initialisation kept a finger-shifted pose 70 mm off in a fast
-        motion. Measured, 0.1 with (0.2, 0.5) against no hold: the stereo thumb
-        of ``mixed`` (seed 14) hidden for 10 frames 36 -> 19 mm at its worst
-        (mean 25.8 -> 10.7; every angle held: 19.3, 10.6); 12 fast 6-frame
-        cloud motions (fingers up to 40 degrees a frame, a dropped frame;
-        tests/fit/test_track_command.py's kind) 2.308 -> 2.313 mm without
-        online sizing, 2.664 -> 2.664 with it, where holding every angle made
-        them 2.459 and 2.938 (a fast finger keeps its support: where an angle
-        moved more than 0.15 rad, its ratio in the frame before was at least
-        0.22; the hidden IP's falls to 0.01-0.1).
+        Which angles are held: the flexion angles (of ``hold_digits``) whose
+        data support in the last frame
+        (:attr:`handtrack.fit.frame.FrameResult.support`, the diagonal of E1
+        and E2's normal equations) fell below a share of the most they had in
+        recent frames (forgetting by :data:`SUPPORT_DECAY` a frame, kept across
+        a loss of the hand): held fully below the first ratio, not at all above
+        the second, in proportion between. None: every angle of every digit is
+        held (the hold's first form). The abductions are left free: their
+        support falls whenever the fingers flex, and holding them after a
+        re-initialisation kept a finger-shifted pose 70 mm off in a fast
+        motion. Measured with every digit's flexions held, 0.1 with (0.2, 0.5)
+        against no hold: the hidden thumb above 36 -> 19 mm (mean 10.7; every
+        angle held: 19.3, 10.6); 12 fast 6-frame cloud motions (fingers up to
+        40 degrees a frame, a dropped frame; tests/fit/test_track_command.py's
+        kind) 2.308 -> 2.313 mm without online sizing, 2.664 -> 2.664 with it,
+        where holding every angle made them 2.459 and 2.938 (a fast finger keeps
+        its support: where an angle moved more than 0.15 rad, its ratio in the
+        frame before was at least 0.22; the hidden IP's falls to 0.01-0.1).
+    hold_digits : tuple of str or None
+        The digits whose flexions may be held (``thumb``, ``index``, ``middle``,
+        ``ring``, ``little``; None: every one). The thumb only by default: with
+        the four fingers held too, the ``pronated`` hand's ``count_thumb`` from
+        stereo had every joint within 20 mm in 87 % of its frames (98 % without
+        a hold, 95 % with the thumb's alone): in a fist every finger's support
+        falls, and a held index that was in truth still moving left its points
+        to the middle finger, which opened 40 degrees and stayed 20-35 mm off
+        for 17 frames. The 12 fast motions: 2.308 / 2.664 mm with the thumb's
+        hold as without.
     recheck_above : float or None
         When the fit from the constant-velocity prediction ends with an
         energy above this many times the median energy of the last frames,
@@ -245,8 +259,9 @@ class TrackerSettings:
     max_points: int = 10000
     predict: bool = True
     smoothing: float = 0.0
-    hold: float = 0.0
+    hold: float = 0.1
     hold_support: tuple | None = (0.2, 0.5)
+    hold_digits: tuple | None = ("thumb",)
     recheck_above: float | None = 1.6
     escape: bool = True
     escape_below: float = 0.9
@@ -413,6 +428,14 @@ class Tracker:
         self.views = (self.viewpoint if viewpoints is None
                       else np.asarray(viewpoints, dtype=float))
         self.skin = skin
+        band = self.settings.hold_support
+        if band is not None and not (len(band) == 2 and 0.0 <= band[0] < band[1]):
+            raise ValueError(f"hold_support must be two ratios 0 <= full < free, not {band}")
+        digits = self.settings.hold_digits
+        if digits is not None and (not isinstance(digits, (tuple, list, set, frozenset))
+                                   or not set(digits) <= {"thumb", *FINGERS}):
+            raise ValueError(f"hold_digits must name digits of thumb, {', '.join(FINGERS)}; "
+                             f"not {digits!r}")
         self._build(hand)
         self.size_estimate = None     # the latest SizeEstimate once sized
         self.sizer = self._make_sizer()
@@ -428,9 +451,6 @@ class Tracker:
         self._recent_energy = []      # energies of the last tracked frames
         self._init_points = np.zeros((0, 3))  # the hand the last initialisation found
         self._kept = None             # points the d_max filter kept in the last frame
-        band = self.settings.hold_support
-        if band is not None and not (len(band) == 2 and 0.0 <= band[0] < band[1]):
-            raise ValueError(f"hold_support must be two ratios 0 <= full < free, not {band}")
         self._support_ref = None      # each angle's recent most data support (hold_support)
         self._support_ratio = None    # the last frame's support over that
 
@@ -443,6 +463,11 @@ class Tracker:
                                     model=self.full_model if self.settings.model in
                                     ("26", "21", "18") else None)
         self.variant.model.distance_name = self.settings.distance
+        # the angles the hold may hold (hold_support): the flexions of hold_digits
+        digits = self.settings.hold_digits
+        names = self.variant.model.param_names[6:]
+        self._holdable = np.array(["flex" in n and (digits is None or n.split("_")[0] in digits)
+                                   for n in names])
         # the initialisation's simplified models (6 DOF, then the 9 DOF glove)
         self._init_stages = [make_variant("6", hand), make_variant("9", hand)]
         for v in self._init_stages:
@@ -586,8 +611,7 @@ class Tracker:
             return np.zeros(self.variant.model.n_params - 6)
         full, free = band
         w = np.clip((free - self._support_ratio[6:]) / (free - full), 0.0, 1.0)
-        flexion = np.array(["flex" in n for n in self.variant.model.param_names[6:]])
-        return np.where(flexion, w, 0.0)
+        return np.where(self._holdable, w, 0.0)
 
     def _note_support(self, support) -> None:
         """Keep the kept fit's data support per parameter (:attr:`FrameResult.support`)
