@@ -4,12 +4,18 @@ recovery's starts (``TrackerSettings.recovery_frames``).
     python benchmarks/bench_recovery.py            # depth clouds, 5 motions x 2 gap positions
     python benchmarks/bench_recovery.py --stereo   # also 2-camera stereo clouds (slower)
     python benchmarks/bench_recovery.py --quick
+    python benchmarks/bench_recovery.py --from-truth mixed@14   # why a stereo case fails
 
 For each sequence the frames ``g .. g+14`` are replaced by empty clouds; the
 table gives the number of frames after the hand's return before every joint
 stays within 20 mm (0: from the first frame back; the bar is at most 4, i.e.
 within 20 mm by the 5th frame), and the same count on the same frames tracked
 without the gap (frames where the tracker is more than 20 mm off anyway).
+
+``--from-truth MOTION@GAP`` tracks that stereo sequence and, at each frame after
+the gap, also fits the points the tracker fitted from the *true* pose (the
+tracker's own fit, then with E1 alone): where those fits leave the truth as
+far as the tracker does, the frame's data, not the search, put the hand there.
 """
 
 from __future__ import annotations
@@ -70,6 +76,54 @@ def stereo_frames(syn, tmp: Path, name: str):
     return out, cams
 
 
+def from_truth(motion: str, gap0: int, seqs: Path) -> None:
+    """The table of ``--from-truth``: per frame back, the thumb tip's and the worst
+    joint's error (mm) of the tracker, and the thumb tip's of fits from the truth."""
+    from dataclasses import replace
+
+    from handtrack.model.hand import JOINT_INDEX
+
+    syn = Synthesizer(motion, gap0 + GAP + 8, seed=gap0, images=True, clouds=False)
+    frames, cams = stereo_frames(syn, seqs, f"{motion}{gap0}")
+    tracker = Tracker(syn.hand, TrackerSettings(), viewpoint=cams[0].center,
+                      viewpoints=np.array([c.center for c in cams]))
+    fitted = {}
+    fit = tracker._fit
+
+    def keep_points(variant, P, start, samples, **kw):  # the points of the frame's fit
+        if variant is tracker.variant:
+            fitted["P"] = P
+        return fit(variant, P, start, samples, **kw)
+
+    tracker._fit = keep_points
+    tip = JOINT_INDEX["thumb_tip"]
+    model = tracker.variant.model
+    print(f"| {motion}@{gap0} frame back | status | tracker: thumb tip / worst joint "
+          "(confidence) | from the true pose: thumb tip (confidence) | the same, E1 alone |")
+    print("| --- | --- | --- | --- | --- |")
+    for f, (pts, col, joints) in enumerate(frames):
+        if gap0 <= f < gap0 + GAP:
+            tracker.step(np.zeros((0, 3)))
+            continue
+        out = tracker.step(pts, col)
+        if f < gap0 + GAP:
+            continue
+        cells = []
+        settings = tracker.fit_settings
+        for K in (settings.K, 1.0):
+            tracker.fit_settings = replace(settings, K=K)
+            r = fit(tracker.variant, fitted["P"], syn.poses[f], tracker._samples)
+            tracker.fit_settings = settings
+            cells.append((np.linalg.norm(model.joints(model.pose(r.params_full))[tip]
+                                         - joints[tip]),
+                          tracker.confidence(model, r.params_full, fitted["P"],
+                                             tracker._samples)))
+        e = np.linalg.norm(out.joints - joints, axis=1)
+        print(f"| {f - gap0 - GAP + 1} | {out.status} | {e[tip]:.0f} / {e.max():.0f} "
+              f"({out.confidence:.3f}) | {cells[0][0]:.0f} ({cells[0][1]:.3f}) | "
+              f"{cells[1][0]:.0f} |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -78,7 +132,14 @@ def main(argv=None) -> int:
     ap.add_argument("--seqs", type=Path, default=None,
                     help="keep the stereo sequences here and reuse them (default: a temporary "
                     "folder)")
+    ap.add_argument("--from-truth", metavar="MOTION@GAP", default=None,
+                    help="also fit that stereo sequence's frames back from the true pose")
     args = ap.parse_args(argv)
+    if args.from_truth:
+        motion, gap0 = args.from_truth.split("@")
+        with tempfile.TemporaryDirectory() as tmp:
+            from_truth(motion, int(gap0), Path(tmp) if args.seqs is None else args.seqs)
+        return 0
     motions = ["open_close", "count", "mixed"] if args.quick else \
         ["open_close", "count", "mixed", "wave", "pinch"]
     gaps = (14,) if args.quick else (8, 14)
