@@ -129,3 +129,50 @@ def test_bad_hold_digits_are_refused(digits):
 
     with pytest.raises(ValueError, match="hold_digits"):
         Tracker(default_hand(), TrackerSettings(hold_digits=digits))
+
+
+def test_frames_with_held_angles_are_not_offered_to_the_sizer():
+    """The online sizing refits the frames it is given from their tracked poses: a frame
+    whose thumb the hold kept (its data gone) is left out of it. Clouds of an open hand
+    whose thumb's last phalanx leaves them (every point within 12 mm of it) at frame 5."""
+    from tracking_clouds import SkinnedSurface, facing_pose
+
+    from handtrack.fit.tracker import Tracker
+    from handtrack.io.hand_file import default_hand
+    from handtrack.model.hand import JOINT_INDEX
+    from handtrack.model.hand_model import HandModel
+    from handtrack.model.names import PARAM_INDEX
+
+    hand = default_hand()
+    model = HandModel.full(hand)
+    surf = SkinnedSurface(model, spacing_mm=2.0)
+    a = facing_pose(model)
+    a[PARAM_INDEX["thumb_ip_flex"]], a[PARAM_INDEX["thumb_mcp_flex"]] = 0.5, 0.3
+    j = model.joints(a)
+    ip, tip = j[JOINT_INDEX["thumb_ip"]], j[JOINT_INDEX["thumb_tip"]]
+
+    class Sizer:  # records the frames offered
+        done = False
+        settings = TrackerSettings().sizing
+
+        def __init__(self):
+            self.offered = []
+
+        def offer(self, points, pose, confidence):
+            self.offered.append(frame)
+
+    tracker = Tracker(hand, TrackerSettings(max_points=4000), viewpoint=(0, 0, 0))
+    tracker.sizer = Sizer()
+    held = []
+    for frame in range(10):
+        cloud = surf.cloud(a, n=4000, seed=frame)
+        if frame >= 5:
+            u = np.clip((cloud - ip) @ (tip - ip) / np.sum((tip - ip) ** 2), 0, 1)
+            cloud = cloud[np.linalg.norm(cloud - (ip + u[:, None] * (tip - ip)), axis=1) >= 12]
+        weights = tracker._hold_weights()  # what this frame's fit holds
+        out = tracker.step(cloud)
+        assert out.status in ("init", "tracked") and out.confidence > 0.95
+        held.append(bool(np.any(weights > 0)))
+    # measured: the thumb IP's support ratio 0.23 at frame 5, its weight 0.84-1.0 after
+    assert held == [False] * 6 + [True] * 4
+    assert tracker.sizer.offered == list(range(6))

@@ -113,6 +113,10 @@ class TrackerSettings:
         ``count_thumb`` from stereo, 95 % of frames within 20 mm against 98 %
         (all joints 5.4 against 5.2 mm: the thumb's path over the fingers moves
         them); the stereo and depth harnesses 3.20 / 3.21 and 2.556 / 2.553 mm.
+        A frame in which an angle was held is not offered to the online sizing
+        (``online_size``): its pose there is the hold's, not the data's, and the
+        sizing refits from it (offered, the 0.85x hand's ``open_close`` from
+        stereo, bench_sizing.py, was sized 0.775 for 0.85, its bones 8.8 % off).
     hold_support : (float, float) or None
         Which angles are held: the flexion angles (of ``hold_digits``) whose
         data support in the last frame
@@ -842,6 +846,7 @@ class Tracker:
             res, it = self._fit_from(P, start, status, smooth)
             n_iter += it
             conf = self.confidence(model, res.params_full, P, self._samples)
+            held = False
         if status == "tracked":
             self._recent_energy = (self._recent_energy + [res.energy])[-15:]
         if s.escape and self.variant.name in ("26", "21", "18") and (
@@ -890,7 +895,9 @@ class Tracker:
         self._lost = conf < s.lost_below
         if self._lost:
             status = "lost"
-        params = self._maybe_calibrate(points, near, res.params_full, conf)
+        # a frame with angles held is not the data's pose: the sizer does without it
+        params = res.params_full if held and status == "tracked" else \
+            self._maybe_calibrate(points, near, res.params_full, conf)
         if params is not res.params_full:  # the hand was just sized: its refitted pose
             res = replace(res, params_full=params, params_free=self.variant.from_full(params))
             model = self.variant.model
