@@ -59,7 +59,7 @@ def test_fast_fingers_are_not_held():
     (tests/fit/test_track_command.py's clouds, two of the motions where holding every
     angle cost most): their angles keep their data support, so the hold holds none of
     them, even with every digit's flexions holdable (``hold_digits=None``), while holding
-every angle (the hold's first form) lags them."""
+    every angle (the hold's first form) lags them."""
     from tracking_clouds import SkinnedSurface, smooth_motion
 
     from handtrack.fit.tracker import Tracker
