@@ -65,7 +65,7 @@ def stereo_frames(syn, tmp: Path, name: str):
 
     if not (tmp / f"{name}_st" / "sequence.yaml").exists():  # else kept from an earlier run
         seq = synthesize(tmp / name, syn.motion, syn.frames, syn.seed, images=True,
-                         clouds=False, progress=False)
+                         clouds=False, n_cameras=len(syn.cameras), progress=False)
         _learn_skin(seq, frames=(0, syn.frames - 1))
         reconstruct_sequence(seq, tmp / f"{name}_st", method="sgbm", progress=False)
     out = []
@@ -132,6 +132,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seqs", type=Path, default=None,
                     help="keep the stereo sequences here and reuse them (default: a temporary "
                     "folder)")
+    ap.add_argument("--cameras", type=int, choices=(2, 3), default=2,
+                    help="the stereo rig's cameras (3: a third above the pair)")
     ap.add_argument("--from-truth", metavar="MOTION@GAP", default=None,
                     help="also fit that stereo sequence's frames back from the true pose")
     args = ap.parse_args(argv)
@@ -158,13 +160,14 @@ def main(argv=None) -> int:
                 n = gap0 + GAP + 8
                 for src in sources:
                     syn = Synthesizer(motion, n, seed=gap0, images=src == "stereo",
-                                      clouds=src == "depth")
+                                      clouds=src == "depth", n_cameras=args.cameras)
                     views = None
                     if src == "depth":
                         frames = [(*fr.cloud, fr.joints) for fr in syn]
                         vp = syn.sensor.position
                     else:
-                        frames, cams = stereo_frames(syn, tmp, f"{motion}{gap0}")
+                        frames, cams = stereo_frames(syn, tmp, f"{motion}{gap0}" + (
+                            f"_{args.cameras}cam" if args.cameras != 2 else ""))
                         vp = cams[0].center
                         views = np.array([c.center for c in cams])  # as the pipeline does
                     e_on, t_on = track(frames, syn.hand, vp, gap0, 4, views=views)
